@@ -1,0 +1,281 @@
+"""Rig configuration: the YAML schema, its validation and the shipped presets.
+
+One schema for every preset (SI units throughout; comments in the presets give each number's
+source, e.g. the thesis' inches and psi).  Validation is strict: an unknown key, a missing
+value, a non-positive modulus or section, or RPM <= 0 raises one ConfigError naming the key.
+"""
+
+__all__ = ['RigConfig', 'load_config', 'parse_config', 'preset_names', 'preset_path',
+           'config_dirs']
+
+import copy
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError, FourbarError
+from .kinematics import FourBar
+from .mesh import Segment
+
+DEFAULT_PRESET = 'steel_342rpm'
+
+
+@dataclass
+class Damping:
+    """C = a M + b K.  mass_proportional: a = 2 zeta w (w = 2 pi f), b = 0 (thesis);
+    rayleigh: a, b through two (zeta, f) pairs; none."""
+    kind: str = 'mass_proportional'
+    pairs: tuple = ((0.0, 1.0),)
+
+    def coefficients(self):
+        """(a [1/s], b [s]) of C = a M + b K."""
+        if self.kind == 'none':
+            return 0.0, 0.0
+        if self.kind == 'mass_proportional':
+            zeta, f = self.pairs[0]
+            return 2.0 * zeta * 2.0 * np.pi * f, 0.0
+        (z1, f1), (z2, f2) = self.pairs
+        w1, w2 = 2 * np.pi * f1, 2 * np.pi * f2
+        # zeta_i = a / (2 w_i) + b w_i / 2
+        A = np.array([[1 / (2 * w1), w1 / 2], [1 / (2 * w2), w2 / 2]])
+        a, b = np.linalg.solve(A, [z1, z2])
+        return float(a), float(b)
+
+
+@dataclass
+class ModelOptions:
+    coupling: str = 'full'           # 'full' rotating-frame terms, or 'thesis' (eq. 3-1.8 dropped)
+    axial_force: str = 'quasistatic'  # geometric stiffness force: quasistatic|lagged|iterated|none
+    gravity: tuple = (0.0, 0.0)      # m/s^2 in the mechanism plane
+
+
+@dataclass
+class Integration:
+    scheme: str = 'newmark'          # newmark (average acceleration) | generalized_alpha
+    rho_inf: float = 1.0
+    step_deg: float = 1.0            # crank-angle increment per step [deg]
+    step_s: float = 0.0              # if > 0, a fixed time step [s] instead
+    revolutions: int = 3
+
+
+@dataclass
+class RigConfig:
+    """A validated rig configuration (all SI)."""
+    name: str
+    description: str
+    linkage: FourBar
+    rpm: float
+    crank_inertia: float
+    materials: dict
+    links: dict                       # name -> dict(segments=[Segment], gauge_segment, gauge_position)
+    damping: Damping
+    model: ModelOptions
+    integration: Integration
+    instrumentation: object = None
+    raw: dict = field(default_factory=dict, repr=False)
+    source: str = ''
+
+    def with_overrides(self, rpm=None):
+        """A copy with another motor speed (validated)."""
+        raw = copy.deepcopy(self.raw)
+        if rpm is not None:
+            raw.setdefault('speed', {})['rpm'] = rpm
+        return parse_config(raw, self.source)
+
+    def to_yaml(self):
+        return yaml.safe_dump(self.raw, sort_keys=False)
+
+
+def _keys(mapping, where, required=(), optional=()):
+    if not isinstance(mapping, dict):
+        raise ConfigError(f'{where} must be a mapping, got {type(mapping).__name__}')
+    allowed = set(required) | set(optional)
+    for k in mapping:
+        if k not in allowed:
+            raise ConfigError(f'{where}.{k}: unknown key (allowed: {", ".join(sorted(allowed))})')
+    for k in required:
+        if k not in mapping or mapping[k] is None:
+            raise ConfigError(f'{where}.{k}: missing value')
+    return mapping
+
+
+def _positive(value, where, allow_zero=False):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{where} = {value!r} is not a number') from None
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ConfigError(f'{where} = {value!r} must be {"non-negative" if allow_zero else "positive"}')
+    return v
+
+
+def _choice(value, where, options):
+    if value not in options:
+        raise ConfigError(f'{where} = {value!r} must be one of {", ".join(options)}')
+    return value
+
+
+def _parse_material(mapping, where):
+    from .material import parse_material
+    return parse_material(mapping, where)
+
+
+def _parse_links(raw, materials, linkage):
+    links = {}
+    lengths = {'coupler': linkage.coupler, 'rocker': linkage.rocker}
+    _keys(raw, 'links', required=('coupler', 'rocker'))
+    for name in ('coupler', 'rocker'):
+        w = f'links.{name}'
+        spec = _keys(raw[name], w, required=('segments',), optional=('gauge',))
+        segs = spec['segments']
+        if not isinstance(segs, list) or not segs:
+            raise ConfigError(f'{w}.segments must be a non-empty list')
+        parsed, auto = [], None
+        for i, s in enumerate(segs):
+            ws = f'{w}.segments[{i}]'
+            _keys(s, ws, required=('name', 'length', 'width', 'depth', 'material', 'elements'))
+            if s['material'] not in materials:
+                raise ConfigError(f'{ws}.material = {s["material"]!r} is not defined in materials '
+                                  f'({", ".join(materials)})')
+            elements = s['elements']
+            if not isinstance(elements, int) or isinstance(elements, bool) or elements < 1:
+                raise ConfigError(f'{ws}.elements = {elements!r} must be an integer >= 1')
+            if s['length'] == 'auto':
+                if auto is not None:
+                    raise ConfigError(f'{ws}.length: only one segment of a link may be auto')
+                auto, length = i, 0.0
+            else:
+                length = _positive(s['length'], f'{ws}.length')
+            parsed.append(Segment(str(s['name']), length, _positive(s['width'], f'{ws}.width'),
+                                  _positive(s['depth'], f'{ws}.depth'), materials[s['material']],
+                                  elements))
+        if auto is not None:
+            rest = lengths[name] - sum(s.length for s in parsed)
+            if rest <= 0:
+                raise ConfigError(f'{w}.segments: fixed segments are {lengths[name] - rest:g} m, '
+                                  f'no room left for the auto segment in a {lengths[name]:g} m link')
+            s = parsed[auto]
+            parsed[auto] = Segment(s.name, rest, s.width, s.depth, s.material, s.elements)
+        gauge = _keys(spec.get('gauge') or {}, f'{w}.gauge', optional=('segment', 'position'))
+        names = [s.name for s in parsed]
+        gseg = gauge.get('segment', 'span' if 'span' in names else names[len(names) // 2])
+        gpos = float(gauge.get('position', 0.5))
+        links[name] = dict(segments=parsed, gauge_segment=gseg, gauge_position=gpos)
+    return links
+
+
+def parse_config(raw, source=''):
+    """Validate a configuration mapping (as loaded from YAML) into a RigConfig."""
+    raw = copy.deepcopy(raw)
+    _keys(raw, 'config', required=('name', 'linkage', 'speed', 'materials', 'links'),
+          optional=('description', 'damping', 'model', 'integration', 'instrumentation',
+                    'source'))
+    lk = _keys(raw['linkage'], 'linkage', required=('ground', 'crank', 'coupler', 'rocker'),
+               optional=('branch', 'crank_inertia'))
+    branch = _choice(lk.get('branch', 'open'), 'linkage.branch', ('open', 'crossed'))
+    lengths = {k: _positive(lk[k], f'linkage.{k}') for k in ('ground', 'crank', 'coupler', 'rocker')}
+    sp = _keys(raw['speed'], 'speed', required=('rpm',))
+    rpm = _positive(sp['rpm'], 'speed.rpm')
+    if not isinstance(raw['materials'], dict) or not raw['materials']:
+        raise ConfigError('materials must be a non-empty mapping of name -> material')
+    materials = {k: _parse_material(v, f'materials.{k}') for k, v in raw['materials'].items()}
+    instrumentation = None
+    if raw.get('instrumentation'):
+        from .sensors import parse_instrumentation
+        instrumentation = parse_instrumentation(raw['instrumentation'], 'instrumentation')
+    offset = (0.0, 0.0)
+    if instrumentation is not None and getattr(instrumentation, 'rig', None) is not None:
+        offset = tuple(getattr(instrumentation.rig, 'pivot_misalignment_m', (0.0, 0.0)))
+    linkage = FourBar(branch=branch, pivot_offset=offset, **lengths)
+    linkage.check_full_rotation()
+    links = _parse_links(raw['links'], materials, linkage)
+
+    d = _keys(raw.get('damping') or {'kind': 'none'}, 'damping',
+              optional=('kind', 'zeta', 'frequency_hz', 'pairs'))
+    kind = _choice(d.get('kind', 'mass_proportional'), 'damping.kind',
+                   ('none', 'mass_proportional', 'rayleigh'))
+    if kind == 'mass_proportional':
+        pairs = ((_positive(d.get('zeta'), 'damping.zeta', allow_zero=True),
+                  _positive(d.get('frequency_hz'), 'damping.frequency_hz')),)
+    elif kind == 'rayleigh':
+        p = d.get('pairs')
+        if not isinstance(p, list) or len(p) != 2:
+            raise ConfigError('damping.pairs must list two {zeta, frequency_hz} mappings')
+        pairs = tuple((_positive(_keys(q, f'damping.pairs[{i}]', required=('zeta', 'frequency_hz'))['zeta'],
+                                 f'damping.pairs[{i}].zeta', allow_zero=True),
+                       _positive(q['frequency_hz'], f'damping.pairs[{i}].frequency_hz'))
+                      for i, q in enumerate(p))
+        if pairs[0][1] == pairs[1][1]:
+            raise ConfigError('damping.pairs: the two frequencies must differ')
+    else:
+        pairs = ((0.0, 1.0),)
+    m = _keys(raw.get('model') or {}, 'model', optional=('coupling', 'axial_force', 'gravity'))
+    grav = m.get('gravity', [0.0, 0.0]) or [0.0, 0.0]
+    if not (isinstance(grav, (list, tuple)) and len(grav) == 2):
+        raise ConfigError(f'model.gravity = {grav!r} must be [gx, gy] in m/s^2')
+    model = ModelOptions(_choice(m.get('coupling', 'full'), 'model.coupling', ('full', 'thesis')),
+                         _choice(m.get('axial_force', 'quasistatic'), 'model.axial_force',
+                                 ('quasistatic', 'lagged', 'iterated', 'none')),
+                         (float(grav[0]), float(grav[1])))
+    it = _keys(raw.get('integration') or {}, 'integration',
+               optional=('scheme', 'rho_inf', 'step_deg', 'step_s', 'revolutions'))
+    integ = Integration(_choice(it.get('scheme', 'newmark'), 'integration.scheme',
+                                ('newmark', 'generalized_alpha')),
+                        float(it.get('rho_inf', 1.0)),
+                        _positive(it.get('step_deg', 1.0), 'integration.step_deg'),
+                        _positive(it.get('step_s', 0.0), 'integration.step_s', allow_zero=True),
+                        int(it.get('revolutions', 3)))
+    if not 0.0 <= integ.rho_inf <= 1.0:
+        raise ConfigError(f'integration.rho_inf = {integ.rho_inf!r} must be in [0, 1]')
+    if integ.revolutions < 1:
+        raise ConfigError(f'integration.revolutions = {integ.revolutions!r} must be >= 1')
+    return RigConfig(str(raw['name']), str(raw.get('description', '')), linkage, rpm,
+                     _positive(lk.get('crank_inertia', 0.0), 'linkage.crank_inertia', True),
+                     materials, links, Damping(kind, pairs), model, integ, instrumentation,
+                     raw, source)
+
+
+def config_dirs():
+    """Directories searched for presets: the ament share dirs, the install prefix, the source tree."""
+    dirs = []
+    for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
+        dirs.append(Path(prefix) / 'share' / 'fourbar_rig' / 'config')
+    dirs.append(Path(sys.prefix) / 'share' / 'fourbar_rig' / 'config')
+    dirs.append(Path(__file__).resolve().parent.parent / 'config')
+    return [d for d in dirs if d.is_dir()]
+
+
+def preset_names():
+    names = set()
+    for d in config_dirs():
+        names.update(p.stem for p in d.glob('*.yaml'))
+    return sorted(names)
+
+
+def preset_path(name_or_path):
+    """A preset name (``steel_342rpm``) or a path to a YAML file -> Path."""
+    p = Path(str(name_or_path))
+    if p.suffix in ('.yaml', '.yml') and p.exists():
+        return p
+    for d in config_dirs():
+        if (d / f'{name_or_path}.yaml').exists():
+            return d / f'{name_or_path}.yaml'
+    raise ConfigError(f'rig_config = {name_or_path!r} is neither a YAML file nor a preset '
+                      f'(presets: {", ".join(preset_names()) or "none found"})')
+
+
+def load_config(name_or_path=DEFAULT_PRESET):
+    """Load and validate a preset by name or a YAML file by path."""
+    path = preset_path(name_or_path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML ({exc})') from None
+    try:
+        return parse_config(raw, str(path))
+    except FourbarError as exc:
+        raise type(exc)(f'{path.name}: {exc}') from None

@@ -1,0 +1,236 @@
+"""``recorder_node``: record the rig's topics into a rosbag2 MCAP bag (see fourbar_rig.recording).
+
+Raw subscriptions (the CDR bytes are never deserialised) on a SingleThreadedExecutor; log time =
+the middleware's receive time, publish time = the sender's source timestamp, both from rclpy's
+message info. A timer polls the graph so topics that appear later are recorded too. The rig's
+latched ``<prefix>/rig_config`` (std_msgs/String, YAML) is recorded and also copied into the
+bag's ``fourbar_rig`` metadata record. SIGINT/SIGTERM (rclpy's handlers), ``duration_s`` or a
+failed write end the recording; the bag is always finished (summary, indexes, metadata.yaml).
+
+Parameters: :data:`fourbar_rig.recording.RECORDER_DEFAULTS`. An unknown ``-p`` name, a bad value
+or an unwritable ``output_dir`` is one error line and exit code 2; a full disk stops the
+recording keeping what was written, exit code 1.
+"""
+import importlib
+import sys
+import time
+
+import rclpy
+import rclpy.exceptions
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.task import Future
+
+from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.recording import RECORDER_DEFAULTS, Recording, adapt_qos_request
+
+__all__ = ['RecorderNode', 'main', 'message_class', 'offered_qos']
+
+
+def message_class(type_name):
+    """The Python class of ``pkg/msg/Type`` (None if its package is not installed)."""
+    try:
+        pkg, ns, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
+    except (ValueError, ImportError, AttributeError):
+        return None
+
+
+def offered_qos(endpoint):
+    """A publisher's QoS as the core's dict (integer rmw enums, durations in ns)."""
+    q = endpoint.qos_profile
+    return {'history': int(q.history), 'depth': int(q.depth),
+            'reliability': int(q.reliability), 'durability': int(q.durability),
+            'deadline_ns': q.deadline.nanoseconds, 'lifespan_ns': q.lifespan.nanoseconds,
+            'liveliness': int(q.liveliness),
+            'liveliness_lease_duration_ns': q.liveliness_lease_duration.nanoseconds,
+            'avoid_ros_namespace_conventions': bool(q.avoid_ros_namespace_conventions)}
+
+
+class RecorderNode(Node):
+    """Wires rclpy to :class:`fourbar_rig.recording.Recording`; ``done`` completes at the end."""
+
+    def __init__(self, node_name='recorder_node', run_metadata=None, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.done = Future()
+        self.failure = None
+        self.recording = None
+        try:
+            self.recording = Recording(self._read_parameters(), run_metadata)
+        except Exception:
+            super().destroy_node()
+            raise
+        self.params = p = self.recording.params
+        self.add_on_set_parameters_callback(self._refuse_change)
+        self._subs = {}
+        self._skipped = set()
+        self.create_timer(p['discovery_period_s'], self._discover)
+        if p['chunk_interval_s'] > 0:
+            self.create_timer(p['chunk_interval_s'], self._flush)
+        if p['report_period_s'] > 0:
+            self.create_timer(p['report_period_s'], self._log_report)
+        if p['duration_s'] > 0:
+            self._deadline = time.monotonic() + p['duration_s']
+            self.create_timer(min(0.1, p['duration_s']), self._check_duration)
+        self.get_logger().info(f'recording into {self.recording.writer.bag_dir} '
+                               f'({p["compression"]}, chunks of {p["chunk_size"]} B)')
+        self._discover()
+
+    def _read_parameters(self):
+        builtin = set(self._parameters)
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        values = {}
+        for name, default in RECORDER_DEFAULTS.items():
+            try:
+                if isinstance(default, list):
+                    self.declare_parameter(name, Parameter.Type.STRING_ARRAY)
+                    try:
+                        values[name] = list(self.get_parameter(name).value)
+                    except rclpy.exceptions.ParameterUninitializedException:
+                        values[name] = list(default)
+                else:
+                    values[name] = self.declare_parameter(name, default, dyn).value
+            except (rclpy.exceptions.InvalidParameterTypeException,
+                    rclpy.exceptions.InvalidParameterValueException) as exc:
+                raise ConfigError(f'parameter {name}: {exc}') from None
+        unknown = sorted(set(self._parameter_overrides) - set(RECORDER_DEFAULTS) - builtin)
+        if unknown:
+            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
+                               f'known: {sorted(RECORDER_DEFAULTS)}')
+        return values
+
+    def _refuse_change(self, params):
+        names = [p.name for p in params if p.name in RECORDER_DEFAULTS]
+        if names:
+            return SetParametersResult(successful=False,
+                                       reason=f'{names} are fixed for a recording; restart it')
+        return SetParametersResult(successful=True)
+
+    # -- discovery ------------------------------------------------------------------------
+    def _discover(self):
+        if self.done.done():
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or name in self._skipped or not self.recording.selector(name):
+                continue
+            if len(types) != 1:
+                self._skip(name, f'it has several types {types}')
+                continue
+            cls = message_class(types[0])
+            if cls is None:
+                self._skip(name, f'its type {types[0]} is not installed')
+                continue
+            self._subscribe(name, types[0], cls)
+
+    def _skip(self, name, why):
+        self._skipped.add(name)
+        self.get_logger().warning(f'not recording {name}: {why}')
+
+    def _subscribe(self, name, type_name, cls):
+        pubs = self.get_publishers_info_by_topic(name)
+        offers = [offered_qos(e) for e in pubs]
+        hashes = {str(e.topic_type_hash) for e in pubs} - {'INVALID'}
+        type_hash = hashes.pop() if len(hashes) == 1 else None
+        p = self.params
+        q = adapt_qos_request(offers, p['qos_reliability'], p['qos_durability'], p['qos_depth'])
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=q['depth'],
+                         reliability=ReliabilityPolicy(q['reliability']),
+                         durability=DurabilityPolicy(q['durability']))
+        self.recording.add_topic(name, type_name, offers, type_hash)
+        on_message = self.recording.on_message
+
+        def callback(data, info, name=name):
+            try:
+                on_message(name, data, info['received_timestamp'] or time.time_ns(),
+                           info['source_timestamp'] or None,
+                           info.get('publication_sequence_number'),
+                           (info.get('publisher_gid') or {}).get('data'))
+            except FourbarError as exc:
+                self._stop(exc)
+
+        self._subs[name] = self.create_subscription(cls, name, callback, qos, raw=True)
+        self.get_logger().info(f'recording {name} [{type_name}] '
+                               f'{"reliable" if q["reliability"] == 1 else "best effort"}, '
+                               f'{"transient local" if q["durability"] == 1 else "volatile"}')
+
+    # -- timers ---------------------------------------------------------------------------
+    def _flush(self):
+        if not self.done.done():
+            try:
+                self.recording.flush()
+            except FourbarError as exc:
+                self._stop(exc)
+
+    def _check_duration(self):
+        if not self.done.done() and time.monotonic() >= self._deadline:
+            self.get_logger().info(f'duration_s = {self.params["duration_s"]} s reached')
+            self.done.set_result('duration')
+
+    def _stop(self, exc):
+        if not self.done.done():
+            self.failure = exc
+            self.get_logger().error(str(exc))
+            for sub in self._subs.values():
+                self.destroy_subscription(sub)
+            self._subs.clear()
+            self.done.set_result('failed')
+
+    def report(self):
+        return self.recording.report() if self.recording else {}
+
+    def _log_report(self):
+        for topic, r in self.report().items():
+            lost = r.get('missing_by_stamps', '-')
+            self.get_logger().info(f'{topic}: received {r["received"]}, written {r["written"]}, '
+                                   f'missing by stamps {lost}, by sequence '
+                                   f'{r["missing_by_sequence"]}')
+
+    def close(self):
+        """Finish the bag (summary, indexes, metadata.yaml) and log the final report."""
+        if self.recording is None or self.recording.writer.closed:
+            return
+        for sub in list(self._subs.values()):
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        try:
+            self.recording.close()
+        except FourbarError as exc:
+            self.failure = self.failure or exc
+            self.get_logger().error(str(exc))
+        self._log_report()
+        w = self.recording.writer
+        self.get_logger().info(f'bag {w.bag_dir}: {w.message_count} messages, '
+                               f'{w.bytes_written} bytes in {len(w.files)} file(s)')
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Entry point (jazzy talker shape); returns 0, 1 after a failed write, 2 on bad input."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        rclpy.spin_until_future_complete(node, node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FourbarError as exc:
+        print(f'recorder_node: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+            if node.failure is not None:
+                code = 1
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,231 @@
+"""Running the flexible four-bar: start-from-rest transients, periodic steady state, outputs.
+
+At constant crank speed the linear model (axial force 'quasistatic' or 'none') is periodic in
+the crank angle, so the step maps of one revolution (newmark.step_maps) are built once and
+reused: a transient applies them revolution after revolution, and the periodic steady state
+is the fixed point of the one-revolution map Phi, x0 = Phi x0 + c, solved directly
+(shooting; (I - Phi) is regular as long as no Floquet multiplier equals 1).  Its periodicity
+residual |x(T) - x(0)| / |x(0)| is reported.  The nonlinear axial-force modes ('lagged',
+'iterated') step with newmark.Integrator; their steady state is found by quasi-Newton
+shooting with the linear model's (I - Phi) as the Jacobian.
+"""
+
+__all__ = ['Simulation', 'SimulationResult']
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError, SolverError
+from .linkage_fe import FlexibleFourBar
+from .newmark import Integrator, Scheme, consistent_acceleration, propagate, step_maps
+from .outputs import compute_outputs
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (arrays of shape (N,) unless noted), SI units.
+
+    gauges[link] holds 'w' (transverse elastic displacement in the link frame, m),
+    'w_rel' (bending deflection from the chord through the link's pins, m), 'strain'
+    (surface strain on the gauge face, 1), 'moment' (bending moment, N m).
+    axial_force: (N, n_el) [N]; crank_torque [N m] (motor torque on the crank).
+    """
+    t: np.ndarray
+    theta2: np.ndarray
+    omega2: np.ndarray
+    theta3: np.ndarray
+    omega3: np.ndarray
+    theta4: np.ndarray
+    omega4: np.ndarray
+    gauges: dict
+    axial_force: np.ndarray
+    crank_torque: np.ndarray
+    u: np.ndarray = field(repr=False)
+    rpm: float = 0.0
+    steps_per_rev: int = 0
+    periodicity_residual: float = float('nan')
+    steady: bool = False
+
+    @property
+    def crank_deg(self):
+        return np.degrees(self.theta2) % 360.0
+
+    def last_revolution(self):
+        """Index slice of the last full revolution."""
+        n = self.steps_per_rev
+        return slice(len(self.t) - n - 1, len(self.t))
+
+    def summary(self):
+        """Peak-to-peak and extremes of every gauge quantity over the last revolution."""
+        sl = self.last_revolution()
+        out = {'rpm': self.rpm, 'periodicity_residual': self.periodicity_residual,
+               'steady_state': self.steady}
+        for link, g in self.gauges.items():
+            for q, y in g.items():
+                y = y[sl]
+                out[f'{link}.{q}'] = {'min': float(y.min()), 'max': float(y.max()),
+                                      'peak_to_peak': float(y.max() - y.min())}
+        tq = self.crank_torque[sl]
+        out['crank_torque'] = {'min': float(tq.min()), 'max': float(tq.max())}
+        return out
+
+    def columns(self):
+        """Ordered (name with unit, array) pairs, one per output column."""
+        cols = [('time_s', self.t), ('crank_angle_deg', np.degrees(self.theta2)),
+                ('crank_speed_rad_s', self.omega2),
+                ('coupler_angle_deg', np.degrees(self.theta3)),
+                ('rocker_angle_deg', np.degrees(self.theta4))]
+        units = {'w': 'm', 'w_rel': 'm', 'strain': '1', 'moment': 'N_m'}
+        for link, g in self.gauges.items():
+            cols += [(f'{link}_{q}_{units[q]}', y) for q, y in g.items()]
+        cols.append(('crank_torque_N_m', self.crank_torque))
+        cols += [(f'axial_force_el{i}_N', self.axial_force[:, i])
+                 for i in range(self.axial_force.shape[1])]
+        return cols
+
+    def to_csv(self, path):
+        names, data = zip(*self.columns())
+        np.savetxt(path, np.column_stack(data), delimiter=',', header=','.join(names),
+                   comments='', fmt='%.10g')
+
+
+class Simulation:
+    """A rig configuration made runnable.  elements: override the free span's element count."""
+
+    def __init__(self, cfg, elements=None, scheme=None, progress=None):
+        self.cfg = cfg
+        self.model = FlexibleFourBar(cfg, elements)
+        self.scheme = scheme or Scheme.from_config(cfg.integration)
+        self.progress = progress
+        self._maps = {}
+
+    # ------------------------------------------------------------------ time grid
+    def _grid(self, rpm):
+        if rpm <= 0 or not math.isfinite(rpm):
+            raise ConfigError(f'rpm = {rpm!r} must be positive')
+        w = rpm * 2.0 * math.pi / 60.0
+        period = 2.0 * math.pi / w
+        integ = self.cfg.integration
+        if integ.step_s > 0:
+            steps = max(1, int(round(period / integ.step_s)))
+        else:
+            steps = 360.0 / integ.step_deg
+            if abs(steps - round(steps)) > 1e-9:
+                raise ConfigError(f'integration.step_deg = {integ.step_deg!r} must divide 360')
+            steps = int(round(steps))
+        return w, period, steps
+
+    @staticmethod
+    def constant_speed(w, theta0=0.0):
+        def crank(t):
+            t = np.asarray(t, float)
+            return theta0 + w * t, np.full_like(t, w), np.zeros_like(t)
+        return crank
+
+    def revolution_maps(self, rpm):
+        """(A, b, matrices, t) of one revolution from crank angle 0, cached per speed."""
+        key = float(rpm)
+        if key not in self._maps:
+            w, period, steps = self._grid(rpm)
+            t = np.linspace(0.0, period, steps + 1)
+            A, b, mats = step_maps(self.model, t, self.constant_speed(w), self.scheme,
+                                   self._linear_axial())
+            self._maps = {key: (A, b, mats, t)}
+        return self._maps[key]
+
+    def _linear_axial(self):
+        mode = self.cfg.model.axial_force
+        return mode if mode in ('quasistatic', 'none') else 'quasistatic'
+
+    # ------------------------------------------------------------------ runs
+    def transient(self, revolutions=None, rpm=None):
+        """Start from rest (zero elastic displacement and velocity) at crank angle 0."""
+        rpm = rpm or self.cfg.rpm
+        revs = int(revolutions or self.cfg.integration.revolutions)
+        if revs < 1:
+            raise ConfigError(f'revolutions = {revs!r} must be >= 1')
+        if self.cfg.model.axial_force in ('lagged', 'iterated'):
+            return self._transient_stepping(revs, rpm)
+        A, b, (M, C, K, f), t_rev = self.revolution_maps(rpm)
+        n = self.model.n
+        x = np.zeros(3 * n)
+        x[2 * n:] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
+        X = [x[None]]
+        for r in range(revs):
+            Xr = propagate(A, b, X[-1][-1])
+            X.append(Xr[1:])
+            if self.progress:
+                self.progress(r + 1, revs)
+        X = np.concatenate(X)
+        steps = len(t_rev) - 1
+        t = np.arange(len(X)) * (t_rev[-1] / steps)
+        return self._result(t, X, rpm, steps)
+
+    def _transient_stepping(self, revs, rpm, x0=None):
+        w, period, steps = self._grid(rpm)
+        it = Integrator(self.model, self.constant_speed(w), self.scheme)
+        n = self.model.n
+        s = it.initial(0.0) if x0 is None else it.initial(0.0, x0[:n], x0[n:2 * n])
+        X = [np.concatenate([s.u, s.v, s.a])]
+        dt = period / steps
+        for k in range(1, revs * steps + 1):
+            s = it.step(s, k * dt)
+            X.append(np.concatenate([s.u, s.v, s.a]))
+            if self.progress and k % steps == 0:
+                self.progress(k // steps, revs)
+        t = np.arange(len(X)) * dt
+        return self._result(t, np.array(X), rpm, steps)
+
+    def steady_state(self, rpm=None, tol=1e-9, max_iter=20):
+        """The periodic response of one revolution, by shooting on the one-revolution map."""
+        rpm = rpm or self.cfg.rpm
+        A, b, _, t_rev = self.revolution_maps(rpm)
+        N = A.shape[0]
+        Phi = np.eye(A.shape[1])
+        c = np.zeros(A.shape[1])
+        for k in range(N):
+            Phi = A[k] @ Phi
+            c = A[k] @ c + b[k]
+        J = np.eye(len(c)) - Phi
+        try:
+            x0 = np.linalg.solve(J, c)
+        except np.linalg.LinAlgError:
+            raise SolverError('one-revolution map has a Floquet multiplier 1: no unique '
+                              'periodic steady state') from None
+        if self.cfg.model.axial_force in ('lagged', 'iterated'):
+            for _ in range(max_iter):      # quasi-Newton shooting on the nonlinear map
+                res = self._transient_stepping(1, rpm, x0)
+                xT = self._state_of(res)
+                dx = np.linalg.solve(J, xT - x0)
+                x0 = x0 + dx
+                if np.linalg.norm(dx) <= tol * max(np.linalg.norm(x0), 1e-30):
+                    break
+            res = self._transient_stepping(1, rpm, x0)
+            X = self._state_of(res, all_steps=True)
+        else:
+            X = propagate(A, b, x0)
+        scale = np.abs(X).max(axis=0) + 1e-300
+        residual = float(np.max(np.abs(X[-1] - X[0]) / scale))
+        t = t_rev
+        out = self._result(t, X, rpm, N)
+        out.periodicity_residual, out.steady = residual, True
+        return out
+
+    def _state_of(self, res, all_steps=False):
+        return res._X if all_steps else res._X[-1]
+
+    def _result(self, t, X, rpm, steps):
+        n = self.model.n
+        w = rpm * 2 * math.pi / 60
+        crank = self.constant_speed(w)
+        th2, w2, a2 = crank(t)
+        U, V, Acc = X[:, :n], X[:, n:2 * n], X[:, 2 * n:]
+        st = self.model.rigid(th2, w2, a2)
+        gauges, axial, torque = compute_outputs(self.model, st, U, V, Acc,
+                                                self.cfg.crank_inertia)
+        res = SimulationResult(t, th2, w2, st.theta3, st.omega3, st.theta4, st.omega4, gauges,
+                               axial, torque, U, rpm, steps)
+        res._X = X
+        return res
