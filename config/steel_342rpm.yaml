@@ -17,11 +17,11 @@ speed:
 materials:
   steel:
     kind: elastic
-    E: 2.0684e11        # 30e6 psi
+    E: 2.0684e+11       # 30e6 psi
     density: 8303.9     # 0.3 lbf/in^3 / standard gravity (the listing divides by 384 in/s^2)
   aluminum:
     kind: elastic
-    E: 7.1016e10        # 10.3e6 psi
+    E: 7.1016e+10       # 10.3e6 psi
     density: 2768.0     # 0.1 lbf/in^3 / standard gravity
 links:
   coupler:              # from the crank pin A to the coupler-rocker pin B

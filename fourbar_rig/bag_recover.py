@@ -3,10 +3,10 @@
 A killed writer leaves an MCAP data section that stops mid-record and has no summary or footer.
 :func:`finalize_in_place` walks the records from the start (framing: opcode, 8-byte length;
 contents parsed with the ``mcap`` library's record classes, every chunk decompressed and
-CRC-checked with ``mcap.stream_reader.breakup_chunk``), stops at the first record that is
-incomplete or corrupt, truncates the file there (an incomplete group of message indexes after the
-last chunk is dropped with it), and appends what ``mcap.writer.Writer.finish`` would have
-written: DataEnd, schemas, channels, statistics, chunk/attachment/metadata indexes, summary
+CRC-checked with ``mcap.stream_reader.get_chunk_data_stream``), stops at the first record that
+is incomplete or corrupt, truncates the file there (an incomplete group of message indexes after
+the last chunk is dropped and rebuilt from the chunk: rosbags, for one, skips a chunk without
+them), and appends what ``mcap.writer.Writer.finish`` would have written: DataEnd, schemas, channels, statistics, chunk/attachment/metadata indexes, summary
 offsets, footer and magic. Nothing is copied, so it also works on a full disk.
 :func:`recover` does that for every file of a bag and rewrites ``metadata.yaml``.
 """
@@ -20,9 +20,10 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
                           Footer, Header, Message, MessageIndex, Metadata, MetadataIndex,
                           Schema, Statistics, SummaryOffset)
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from fourbar_rig.bag_reader import MAGIC, _SPLIT_INDEX, file_summary, bag_info
+from fourbar_rig.bag_writer import LIBRARY
 from fourbar_rig.bag_yaml import bag_metadata, metadata_yaml
 from fourbar_rig.errors import BagError
 
@@ -40,6 +41,8 @@ class _Scan:
         self.start = self.end = 0
         self.good_end = len(MAGIC)
         self.pending = None     # the last chunk's index and its message-index group so far
+        self.rebuild = None     # (chunk index, {channel: [(log_time, offset)]}) to re-index
+        self.header = False     # a complete Header record was found
 
     def add_message(self, m):
         self.counts[m.channel_id] = self.counts.get(m.channel_id, 0) + 1
@@ -57,6 +60,7 @@ class _Scan:
             p['ci'].message_index_length = 0
             if truncated:
                 self.good_end = p['chunk_end']
+                self.rebuild = (p['ci'], p['index'])
         self.pending = None
 
 
@@ -89,6 +93,7 @@ def _scan(f, size):
                 return None
             if opcode == Opcode.HEADER:
                 Header.read(stream)
+                s.header = True
             elif opcode == Opcode.MESSAGE_INDEX and s.pending is not None:
                 mi = MessageIndex.read(stream)
                 p = s.pending
@@ -100,16 +105,7 @@ def _scan(f, size):
                 s.close_pending(truncated=False)
                 if opcode == Opcode.CHUNK:
                     chunk = Chunk.read(stream)
-                    records = breakup_chunk(chunk, validate_crc=True)
-                    channels = set()
-                    for r in records:
-                        if isinstance(r, Schema):
-                            s.schemas[r.id] = r
-                        elif isinstance(r, Channel):
-                            s.channels[r.id] = r
-                        elif isinstance(r, Message):
-                            s.add_message(r)
-                            channels.add(r.channel_id)
+                    channels, index = _read_chunk(chunk, s)
                     ci = ChunkIndex(
                         message_start_time=chunk.message_start_time,
                         message_end_time=chunk.message_end_time, chunk_start_offset=pos,
@@ -119,7 +115,7 @@ def _scan(f, size):
                         uncompressed_size=chunk.uncompressed_size)
                     s.chunk_indexes.append(ci)
                     s.pending = {'ci': ci, 'expected': channels, 'seen': set(),
-                                 'chunk_end': rec_end, 'first': None}
+                                 'chunk_end': rec_end, 'first': None, 'index': index}
                 elif opcode == Opcode.SCHEMA:
                     r = Schema.read(stream)
                     s.schemas[r.id] = r
@@ -147,6 +143,43 @@ def _scan(f, size):
         s.good_end = pos
     s.close_pending(truncated=True)
     return s
+
+
+def _read_chunk(chunk, s):
+    """Add a chunk's schemas, channels and messages to ``s`` (all or nothing); returns the
+    channels it holds and its message index entries ``{channel: [(log_time, offset)]}``."""
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    index, found, messages = {}, [], []
+    while stream.count < size:
+        offset = stream.count
+        opcode, length = stream.read1(), stream.read8()
+        body = stream.read(length)
+        if len(body) != length:
+            raise ValueError(f'record at chunk offset {offset} overruns the chunk')
+        rs = ReadDataStream(io.BytesIO(body))
+        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            found.append((Schema if opcode == Opcode.SCHEMA else Channel).read(rs))
+        elif opcode == Opcode.MESSAGE:
+            m = Message.read(rs, length)
+            messages.append(m)
+            index.setdefault(m.channel_id, []).append((m.log_time, offset))
+    for r in found:
+        (s.schemas if isinstance(r, Schema) else s.channels)[r.id] = r
+    for m in messages:
+        s.add_message(m)
+    return set(index), index
+
+
+def _index_bytes(rebuild, start):
+    """MessageIndex records for a chunk at file offset ``start``; fills its chunk index."""
+    ci, index = rebuild
+    b = RecordBuilder()
+    for channel_id in sorted(index):
+        ci.message_index_offsets[channel_id] = start + b.count
+        MessageIndex(channel_id=channel_id, records=index[channel_id]).write(b)
+    data = b.end()
+    ci.message_index_length = len(data)
+    return data
 
 
 def _summary_bytes(s, summary_start):
@@ -197,9 +230,12 @@ def finalize_in_place(path):
                                f'start); nothing to recover')
             f.truncate(scan.good_end)
             f.seek(scan.good_end)
+            head = _index_bytes(scan.rebuild, scan.good_end) if scan.rebuild else b''
             b = RecordBuilder()
+            if not scan.header:      # killed while writing the header itself
+                Header(profile='ros2', library=f'{LIBRARY} (recovered)').write(b)
             DataEnd(data_section_crc=0).write(b)
-            head = b.end()
+            head += b.end()
             f.write(head + _summary_bytes(scan, scan.good_end + len(head)))
     except OSError as exc:
         raise BagError(f'cannot recover {path}: {exc.strerror}') from None

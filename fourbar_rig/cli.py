@@ -32,7 +32,8 @@ def _progress_bar(total_label='rev'):
     return progress
 
 
-def _print_summary(res, freqs=None, out=sys.stdout):
+def _print_summary(res, freqs=None, out=None):
+    out = out or sys.stdout
     s = res.summary()
     print(f'rpm {s["rpm"]:g}   ' + ('steady state, periodicity residual '
                                      f'{s["periodicity_residual"]:.2e}' if s['steady_state']

@@ -4,22 +4,23 @@ The DTW of a comparison signal c (n,) against a reference t (n,) is the monotone
 cells (i, j) from (0, 0) to (n-1, n-1), steps (1, 0), (0, 1) or (1, 1), that minimises the sum of
 the local costs (c_i - t_j)**2 (squared difference, as the public ISO/TS 18571 implementations
 use), restricted to the Sakoe-Chiba band |i - j| <= r (Sakoe & Chiba 1978, "Dynamic programming
-algorithm optimization for spoken word recognition", IEEE Trans. ASSP 26(1):43-49).
+algorithm optimization for spoken word recognition", IEEE Trans. ASSP 26(1):43-49):
+D[i, j] = (c_i - t_j)**2 + min(D[i-1, j-1], D[i-1, j], D[i, j-1]).
 
 ISO/TS 18571:2014 (clause 6.3) then needs only two sums along that path, sum |c_i - t_j| and
-sum |t_j|; they are carried forward through the recursion, so no path is stored: memory is
-O(n * w) for the precomputed band increments (w = 2r + 1) and O(w) for the recursion.
+sum |t_j|; they are carried forward through the recursion with the cost, so no path or cost
+matrix is stored: memory is O(n w) for the band's local costs, w = 2r + 1.
 
-Speed without a compiled kernel: the cells of a row are coupled only through horizontal steps,
-D[i, j] = S_i[j] + min_{k <= j} (A[k] - S_i[k-1]), with A[k] = min(D[i-1, k-1], D[i-1, k]) and
-S_i the running sum of row i's costs, so a row is a prefix minimum. The n rows are cut into K
-segments of B rows: (1) every segment's min-plus transfer matrix (cost from each cell of its
-entry row to each cell of its exit row) is computed for all K segments at once, (2) the K
-matrices are chained to find where the optimal path crosses each segment boundary, (3) one
-forward pass, again over all segments at once, carries the two sums from each known entry
-cell to its known exit cell. Python loops run over B rows and K segments (about 2 sqrt(n)), not
-over n. Exactness holds because any optimal path restricted to a segment is an optimal path
-between its crossing cells; with ties any one optimal path is reported.
+Speed without a compiled kernel. A Python loop over the n rows costs about 10 NumPy calls a row
+(at ~1.5 us each, 150 ms for n = 10,000), so the rows are cut into K segments of B rows, and
+(1) every segment's min-plus transfer matrix (cost from each band cell of its entry row to each
+cell of its exit row) is computed for all K segments at once, (2) the K matrices are chained to
+find where the optimal path crosses each segment boundary, and (3) one forward pass, again over
+all segments at once, carries the sums from each known entry cell to its known exit cell. That
+is O(n w**2) element work in O(w sqrt(n w)) NumPy calls. It is exact: an optimal path restricted
+to a segment is an optimal path between its crossing cells (with ties, any one optimal path is
+reported). Bands wider than 64 cells use the row loop, a row's horizontal steps being one
+prefix minimum (`_carry_rows`).
 """
 
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from fourbar_rig.errors import MetricsError
 
 __all__ = ['DtwResult', 'banded_dtw']
 
-_TRANSFER_MAX_WIDTH = 48   # above this band width w the w**2 transfer work exceeds the row loop
+_TRANSFER_MAX_WIDTH = 64   # measured: wider bands are faster with the plain row recursion
 
 
 @dataclass(frozen=True)
@@ -41,64 +42,66 @@ class DtwResult:
     cost : float  sum of (c_i - t_j)**2 [signal unit**2]
     abs_error : float  sum of |c_i - t_j| [signal unit]
     reference_abs : float  sum of |t_j| [signal unit]
-    path_length : int  number of cells on the path, n <= path_length <= 2n - 1
     """
 
     cost: float
     abs_error: float
     reference_abs: float
-    path_length: int
-
-
-def _band_increments(c, t, r):
-    """Per-cell increments (n, 3, w): (c_i - t_j)**2, |c_i - t_j|, |t_j|; 0 off the grid.
-
-    Band coordinates: column u of row i is the cell j = i + u - r.
-    """
-    n, w = c.size, 2 * r + 1
-    padded = np.concatenate([np.zeros(r), t, np.zeros(r)])
-    window = sliding_window_view(padded, w)            # window[i, u] = t[i + u - r]
-    inc = np.empty((n, 3, w))
-    np.subtract(c[:, None], window, out=inc[:, 1])
-    np.square(inc[:, 1], out=inc[:, 0])
-    np.abs(inc[:, 1], out=inc[:, 1])
-    np.abs(window, out=inc[:, 2])
-    edge = np.arange(min(r, n))                        # rows with cells j < 0 or j > n - 1
-    u = np.arange(w)
-    inc[edge] *= (u >= r - edge[:, None])[:, None, :]
-    tail = np.arange(max(n - r, 0), n)
-    inc[tail] *= (u <= n - 1 - tail[:, None] + r)[:, None, :]
-    return inc
 
 
 def _segmentation(n, w):
-    """Rows per segment B and segment count K, K * B >= n."""
+    """Rows per segment B and segment count K, K * B >= n, balancing the Python steps.
+
+    Phase (1) costs about 3 w NumPy calls per row step, phase (3) about 5 w, phase (2) about 4
+    per segment, so B = sqrt(n / (2 w)) minimises their sum. Wide bands use one segment.
+    """
     if w > _TRANSFER_MAX_WIDTH or n < 64:
         return n, 1
-    rows = max(8, int(np.ceil(np.sqrt(2.0 * n))))
+    rows = max(4, int(np.ceil(np.sqrt(n / (2.0 * w)))))
     return rows, -(-n // rows)
 
 
-def _crossings(run0, run, r, rows, segs, last_step):
+def _slab_increments(c, t, r, rows, segs):
+    """Per-cell increments in slab-major layout (rows, w, 3, segs).
+
+    [s, v, :, k] belongs to trace row i = k * rows + s and band column v, i.e. cell
+    j = i + v - r: (c_i - t_j)**2, |c_i - t_j|, |t_j|; zero off the grid (j < 0, j >= n, i >= n).
+    """
+    n, w = c.size, 2 * r + 1
+    i = (np.arange(segs) * rows)[None, None, :] + np.arange(rows)[:, None, None]
+    j = i + np.arange(w)[None, :, None] - r                          # (rows, w, segs)
+    valid = (j >= 0) & (j < n) & (i < n)
+    tj = np.where(valid, t[np.clip(j, 0, n - 1)], 0.0)
+    ci = np.where(valid, c[np.minimum(i, n - 1)], 0.0)
+    inc = np.empty((rows, w, 3, segs))
+    np.subtract(ci, tj, out=inc[:, :, 1])
+    np.square(inc[:, :, 1], out=inc[:, :, 0])
+    np.abs(inc[:, :, 1], out=inc[:, :, 1])
+    np.abs(tj, out=inc[:, :, 2])
+    return inc
+
+
+def _crossings(d, r, last_step):
     """Phases (1) and (2): entry and exit band column of the optimal path in every segment.
 
-    run0, run : (rows, segs, w) exclusive and inclusive running sums of the row costs.
+    d : (rows, w, segs) local costs. x[v, k, u] is the cost from entry column u of segment k to
+    column v of its current row, updated in place column by column (v ascending):
+    x[v] <- min(x[v] (diagonal), x[v + 1] (vertical), new x[v - 1] (horizontal)) + d[v].
     """
-    w = run.shape[2]
+    rows, w, segs = d.shape
     inf = np.inf
-    # x[v, k, u]: cost from entry column u of segment k to column v of its current row
     x = np.full((w + 1, segs, w), inf)
     x[np.arange(w), :, np.arange(w)] = 0.0
-    a = np.empty((w, segs, w))
     last = None
     for s in range(rows):
-        np.minimum(x[:-1], x[1:], out=a)               # diagonal or vertical predecessor
-        a -= run0[s].T[:, :, None]
-        if s == 0:
-            a[:r, 0, :] = inf                          # row 0 is entered at (0, 0) only
-        for v in range(1, w):                          # prefix minimum = horizontal steps
-            np.minimum(a[v - 1], a[v], out=a[v])
-        np.add(a, run[s].T[:, :, None], out=x[:w])
+        ds = d[s][:, :, None]
+        for v in range(w):
+            np.minimum(x[v], x[v + 1], out=x[v])
+            if v:
+                np.minimum(x[v], x[v - 1], out=x[v])
+            np.add(x[v], ds[v], out=x[v])
+            if s == 0 and v < r:
+                x[v, 0] = inf                          # row 0 is entered at (0, 0) only
         if s == last_step:
             last = x[:w, segs - 1, :].T.copy()
     cols = np.arange(w)
@@ -120,6 +123,58 @@ def _crossings(run0, run, r, rows, segs, last_step):
     return entry, exit_
 
 
+def _carry_slabs(inc, r, entry, exit_, last_step):
+    """Phase (3), K > 1: from each segment's entry cell carry (cost, sum|c-t|, sum|t|) forward,
+    column by column as in `_crossings`; ties prefer diagonal, then vertical, then horizontal.
+
+    inc : (rows, w, 3, segs). Returns the three sums along the whole path, (3,).
+    """
+    rows, w, q, segs = inc.shape
+    y = np.zeros((w + 1, q, segs))
+    y[:, 0, :] = np.inf
+    y[entry, 0, np.arange(segs)] = 0.0
+    last = None
+    for s in range(rows):
+        for v in range(w):
+            yv = y[v]
+            np.copyto(yv, y[v + 1], where=y[v + 1, 0] < yv[0])
+            if v:
+                np.copyto(yv, y[v - 1], where=y[v - 1, 0] < yv[0])
+            yv += inc[s, v]
+            if s == 0 and v < r:
+                yv[0, 0] = np.inf
+        if s == last_step:
+            last = y[:w, :, segs - 1].copy()
+    final = y[exit_, :, np.arange(segs)]               # (segs, 3)
+    final[segs - 1] = last[exit_[segs - 1]]
+    return final.sum(axis=0)
+
+
+def _carry_rows(inc, r):
+    """Phase (3), K = 1: the same recursion row by row, a row's horizontal steps by one prefix
+    minimum, D[j] = S[j] + min_{k <= j}(A[k] - S[k - 1]), S the running sum of the row's costs.
+
+    inc : (n, w, 3, 1). Returns the three sums at (n - 1, n - 1), (3,).
+    """
+    n, w = inc.shape[:2]
+    run = np.cumsum(inc[..., 0], axis=1)               # (n, w, 3) inclusive running sums
+    run0 = run - inc[..., 0]
+    y = np.zeros((w + 1, 3))
+    y[:, 0] = np.inf
+    y[r, 0] = 0.0
+    cols = np.arange(w)
+    chans = np.arange(3)
+    for i in range(n):
+        p = np.where((y[:-1, 0] <= y[1:, 0])[:, None], y[:-1], y[1:])   # diagonal or vertical
+        p -= run0[i]
+        if i == 0:
+            p[:r, 0] = np.inf
+        key = p[:, 0]
+        start = np.maximum.accumulate(cols * (key == np.minimum.accumulate(key)))
+        y[:w] = p[start[:, None], chans] + run[i]
+    return y[r]
+
+
 def banded_dtw(comparison, reference, radius):
     """Exact DTW of comparison against reference in the Sakoe-Chiba band |i - j| <= radius.
 
@@ -131,8 +186,8 @@ def banded_dtw(comparison, reference, radius):
     Returns
     -------
     DtwResult  the cost and the sums along the optimal path (see the module docstring).
-    Time O(n * w) element operations (O(n * w**2) for w <= 48) in O(sqrt(n)) Python steps,
-    memory O(n * w), w = 2 * min(radius, n - 1) + 1.
+    Memory O(n * w), w = 2 * min(radius, n - 1) + 1. Time O(n * w**2) element operations in
+    O(sqrt(n * w)) Python steps for w <= 64, else O(n * w) operations in n Python steps.
     """
     c = np.asarray(comparison, dtype=float)
     t = np.asarray(reference, dtype=float)
@@ -147,40 +202,12 @@ def banded_dtw(comparison, reference, radius):
     r = min(int(radius), n - 1)
     w = 2 * r + 1
     rows, segs = _segmentation(n, w)
-    inc = _band_increments(c, t, r)
-    run = np.zeros((segs * rows, 4, w))                # inclusive running sums along the row
-    np.cumsum(inc, axis=2, out=run[:n])
-    run0 = np.zeros_like(run)                          # exclusive running sums
-    np.subtract(run[:n], inc, out=run0[:n])
-    del inc
-    run = run.reshape(segs, rows, 4, w).transpose(1, 0, 2, 3)     # (rows, segs, 4, w) views
-    run0 = run0.reshape(segs, rows, 4, w).transpose(1, 0, 2, 3)
-    last_step = n - 1 - (segs - 1) * rows
-    if segs > 1:
-        entry, exit_ = _crossings(run0[:, :, 0], run[:, :, 0], r, rows, segs, last_step)
+    inc = _slab_increments(c, t, r, rows, segs)
+    if segs == 1:
+        total = _carry_rows(inc, r)
     else:
-        entry, exit_ = np.array([r]), np.array([r])
-    # phase (3): y[k, q, u] with q = cost, sum |c - t|, sum |t|, cell count
-    y = np.zeros((segs, 4, w + 1))
-    y[:, 0, :] = np.inf
-    y[np.arange(segs), 0, entry] = 0.0
-    cols = np.arange(w)
-    last = None
-    for s in range(rows):
-        diagonal = y[:, 0, :-1] <= y[:, 0, 1:]
-        p = np.where(diagonal[:, None, :], y[:, :, :-1], y[:, :, 1:])
-        p -= run0[s]
-        if s == 0:
-            p[0, 0, :r] = np.inf
-        key = p[:, 0]
-        low = np.minimum.accumulate(key, axis=1)
-        start = np.maximum.accumulate(cols * (key == low), axis=1)   # where the run began
-        gathered = np.take_along_axis(p, np.broadcast_to(start[:, None, :], p.shape), axis=2)
-        np.add(gathered, run[s], out=y[:, :, :w])
-        if s == last_step:
-            last = y[segs - 1, :, :w].copy()
-    final = y[:, :, :w].copy()
-    final[segs - 1] = last
-    total = final[np.arange(segs), :, exit_].sum(axis=0)
+        last_step = n - 1 - (segs - 1) * rows
+        entry, exit_ = _crossings(inc[:, :, 0], r, last_step)
+        total = _carry_slabs(inc, r, entry, exit_, last_step)
     return DtwResult(cost=float(total[0]), abs_error=float(total[1]),
-                     reference_abs=float(total[2]), path_length=int(round(total[3])))
+                     reference_abs=float(total[2]))

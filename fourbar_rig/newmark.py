@@ -151,13 +151,14 @@ class Integrator:
         M, C, K, f, _ = _dense_terms(self.model, st, F)
         return st, F, M[0], C[0], K[0], f[0]
 
-    def initial(self, t0, u0=None, v0=None):
-        """State at t0; by default the start from rest (zero elastic displacement, velocity)."""
+    def initial(self, t0, u0=None, v0=None, a0=None):
+        """State at t0; by default the start from rest (zero elastic displacement, velocity)
+        with the acceleration that satisfies the equation of motion there."""
         n = self.model.n
         u = np.zeros(n) if u0 is None else np.array(u0, float)
         v = np.zeros(n) if v0 is None else np.array(v0, float)
         _, F, M, C, K, f = self._matrices(t0, u)
-        a = consistent_acceleration(M, C, K, f, u, v)
+        a = consistent_acceleration(M, C, K, f, u, v) if a0 is None else np.array(a0, float)
         return StepState(t0, u, v, a, F, M @ a, C @ v + K @ u - f)
 
     def step(self, s, t1):

@@ -37,11 +37,13 @@ RECORDER_DEFAULTS = {
     'duration_s': 0.0,           # s, stop after this long (0 = until SIGINT/SIGTERM)
     'array_stamp_index': -1,     # Float64MultiArray: data[i] is its sample time [s]; -1 = none
     'metadata_version': 8,       # metadata.yaml version, 8 (all distros) or 9
+    'executor': 'events',        # events | single_threaded (see recorder_node)
 }
 
 _CHOICES = {'compression': tuple(COMPRESSIONS),
             'qos_reliability': ('auto', 'reliable', 'best_effort'),
-            'qos_durability': ('auto', 'volatile', 'transient_local')}
+            'qos_durability': ('auto', 'volatile', 'transient_local'),
+            'executor': ('events', 'single_threaded')}
 _NS = 1_000_000_000
 
 

@@ -167,7 +167,7 @@ class Simulation:
         w, period, steps = self._grid(rpm)
         it = Integrator(self.model, self.constant_speed(w), self.scheme)
         n = self.model.n
-        s = it.initial(0.0) if x0 is None else it.initial(0.0, x0[:n], x0[n:2 * n])
+        s = it.initial(0.0) if x0 is None else it.initial(0.0, x0[:n], x0[n:2 * n], x0[2 * n:])
         X = [np.concatenate([s.u, s.v, s.a])]
         dt = period / steps
         for k in range(1, revs * steps + 1):
@@ -178,7 +178,7 @@ class Simulation:
         t = np.arange(len(X)) * dt
         return self._result(t, np.array(X), rpm, steps)
 
-    def steady_state(self, rpm=None, tol=1e-9, max_iter=20):
+    def steady_state(self, rpm=None, nonlinear_tol=1e-7, max_iter=15):
         """The periodic response of one revolution, by shooting on the one-revolution map."""
         rpm = rpm or self.cfg.rpm
         A, b, _, t_rev = self.revolution_maps(rpm)
@@ -195,26 +195,26 @@ class Simulation:
             raise SolverError('one-revolution map has a Floquet multiplier 1: no unique '
                               'periodic steady state') from None
         if self.cfg.model.axial_force in ('lagged', 'iterated'):
+            scale = np.abs(propagate(A, b, x0)).max(axis=0) + 1e-300
+            uv = slice(0, 2 * self.model.n)   # converge on displacement and velocity
             for _ in range(max_iter):      # quasi-Newton shooting on the nonlinear map
-                res = self._transient_stepping(1, rpm, x0)
-                xT = self._state_of(res)
-                dx = np.linalg.solve(J, xT - x0)
-                x0 = x0 + dx
-                if np.linalg.norm(dx) <= tol * max(np.linalg.norm(x0), 1e-30):
+                X = self._transient_stepping(1, rpm, x0)._X
+                if np.max(np.abs(X[-1] - x0)[uv] / scale[uv]) <= nonlinear_tol:
                     break
-            res = self._transient_stepping(1, rpm, x0)
-            X = self._state_of(res, all_steps=True)
+                x0 = x0 + np.linalg.solve(J, X[-1] - x0)
+            else:
+                raise SolverError(f'shooting with axial_force = '
+                                  f'{self.cfg.model.axial_force!r} did not converge in '
+                                  f'{max_iter} iterations')
         else:
             X = propagate(A, b, x0)
-        scale = np.abs(X).max(axis=0) + 1e-300
-        residual = float(np.max(np.abs(X[-1] - X[0]) / scale))
+        n2 = 2 * self.model.n
+        scale = np.abs(X[:, :n2]).max(axis=0) + 1e-300
+        residual = float(np.max(np.abs(X[-1, :n2] - X[0, :n2]) / scale))
         t = t_rev
         out = self._result(t, X, rpm, N)
         out.periodicity_residual, out.steady = residual, True
         return out
-
-    def _state_of(self, res, all_steps=False):
-        return res._X if all_steps else res._X[-1]
 
     def _result(self, t, X, rpm, steps):
         n = self.model.n

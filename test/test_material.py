@@ -209,13 +209,12 @@ def test_creep_compliance_closed_forms():
     for m in MATERIALS.values():
         assert m.creep_compliance(0.0) == pytest.approx(1 / m.E0, rel=1e-13)
         assert m.creep_compliance(1e9) == pytest.approx(1 / m.E_inf, rel=1e-13)
-    # Prony: Volterra identity E(t) J(0) + int_0^t E(t - s) J'(s) ds = 1 (by quadrature)
-    h = 1e-7
-    for tt in (0.01, 0.3, 5.0, 200.0):
-        integral = quad(lambda s: P3.relaxation(tt - s) * (P3.creep_compliance(s + h) -
-                        P3.creep_compliance(max(s - h, 0))) / (s + h - max(s - h, 0)), 0, tt,
-                        points=[0.05, 2, 80], limit=400, epsabs=1e-13)[0]
-        assert P3.relaxation(tt) * P3.creep_compliance(0) + integral == pytest.approx(1, abs=1e-6)
+    # Prony: s^2 J^(s) E^(s) = 1, J^ by numerical Laplace integral, E^ in closed form
+    for s_ in (0.01, 0.3, 5.0, 100.0):
+        J_hat = quad(lambda u: P3.creep_compliance(u) * np.exp(-s_ * u), 0, np.inf,
+                     epsabs=0, epsrel=1e-12, limit=200)[0]
+        E_hat = P3.E_inf / s_ + np.sum(P3.E_i * P3.tau_i / (1 + s_ * P3.tau_i))
+        assert s_ ** 2 * J_hat * E_hat == pytest.approx(1, rel=1e-9)
 
 
 @pytest.mark.parametrize('scheme', ['exact', 'trapezoidal'])
@@ -237,17 +236,17 @@ def test_sls_creep_and_stress_ramp_converge_at_second_order(scheme):
 @pytest.mark.parametrize('dt_over_tau_min', [1e-3, 0.1, 10.0, 1e3])
 def test_prony_creep_against_ode_for_tiny_to_large_steps(dt_over_tau_min):
     sigma0 = 1e6
-    t_ref = np.geomspace(1e-3, 400.0, 40)
-    ref = prony_creep_reference(P3, t_ref, sigma0)
-    np.testing.assert_allclose(sigma0 * P3.creep_compliance(t_ref), ref, rtol=1e-8)
     dt = dt_over_tau_min * P3.tau_i.min()
-    t = np.arange(0, 400.0 + dt, dt) if dt < 400 else np.array([0.0, 40, 80, 400, 4000, 4e4])
+    t = np.arange(0, min(400.0, 3000 * dt) + dt / 2, dt)
+    ref = prony_creep_reference(P3, t, sigma0)
+    np.testing.assert_allclose(sigma0 * P3.creep_compliance(t), ref, rtol=1e-8)
+    if dt_over_tau_min >= 10:                    # then one huge step far beyond every tau
+        t = np.append(t, [4e4, 4e5])
     eps = strain_history_under_stress(P3, t, np.full_like(t, sigma0))
     assert np.all(eps >= sigma0 / P3.E0 * (1 - 1e-12)) and np.all(eps <= sigma0 / P3.E_inf)
-    if dt_over_tau_min <= 0.1:                   # resolved: close to the reference
-        err = np.abs(np.interp(t_ref, t, eps) - ref).max() / ref.max()
-        assert err < (1e-5 if dt_over_tau_min < 0.01 else 2e-3)
-    else:                                        # stable and relaxed at the end
+    err = np.abs(eps[:ref.size] - ref).max() / ref.max()
+    assert err < {1e-3: 1e-6, 0.1: 1e-3, 10.0: 0.05, 1e3: 0.3}[dt_over_tau_min]
+    if dt_over_tau_min >= 10:                    # stable, and relaxed to 1/E_inf at the end
         assert eps[-1] == pytest.approx(sigma0 / P3.E_inf, rel=1e-3)
 
 
@@ -290,10 +289,11 @@ def test_sls_loss_factor_closed_form():
 def test_steady_state_cycle_matches_storage_loss_and_dissipation(w_tau):
     w, amp = w_tau / TAU, 1e-4
     period = 2 * np.pi / w
-    t = np.linspace(0, 12 * TAU + 20 * period, 400_000)
+    cycles = int(np.ceil(12 * TAU / period)) + 10    # transient ~ e^-12, then 10 cycles
+    t = np.linspace(0, cycles * period, 2000 * cycles + 1)
     eps = amp * np.sin(w * t)
     sig = stress_history(SLS, t, eps)
-    last = t >= t[-1] - 10 * period               # whole cycles at steady state
+    last = np.arange(t.size) >= t.size - 1 - 20000    # exactly the last 10 whole cycles
     tt, ss = t[last], sig[last]
     Es = 2 * np.trapezoid(ss * np.sin(w * tt), tt) / (amp * (tt[-1] - tt[0]))
     El = 2 * np.trapezoid(ss * np.cos(w * tt), tt) / (amp * (tt[-1] - tt[0]))
@@ -312,12 +312,15 @@ def test_dissipation_never_negative_and_energy_balances(seed):
     psi, D = energy_history(P3, t, eps)
     assert np.all(np.diff(D) >= -1e-14 * D[-1]) and D[-1] > 0
     # work int sigma deps along the same piecewise-linear path, by refined quadrature
-    tf = np.concatenate([np.linspace(a, b, 400, endpoint=False) for a, b in zip(t, t[1:])]
-                        + [t[-1:]])
-    ef = np.interp(tf, t, eps)
-    work = np.trapezoid(stress_history(P3, tf, ef), ef)
-    assert work >= 0
-    assert work == pytest.approx(psi[-1] - psi[0] + D[-1], rel=1e-5)
+    works = []
+    for sub in (400, 800):
+        tf = np.concatenate([np.linspace(a, b, sub, endpoint=False) for a, b in zip(t, t[1:])]
+                            + [t[-1:]])
+        ef = np.interp(tf, t, eps)
+        works.append(np.trapezoid(stress_history(P3, tf, ef), ef))
+    work = (4 * works[1] - works[0]) / 3           # Richardson: the trapezoid error is O(h^2)
+    assert min(works) >= 0
+    assert work == pytest.approx(psi[-1] - psi[0] + D[-1], rel=1e-6)
 
 
 # ---------------------------------------------------------------- virtual material tests

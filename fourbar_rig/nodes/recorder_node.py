@@ -1,8 +1,17 @@
 """``recorder_node``: record the rig's topics into a rosbag2 MCAP bag (see fourbar_rig.recording).
 
-Raw subscriptions (the CDR bytes are never deserialised) on a SingleThreadedExecutor; log time =
-the middleware's receive time, publish time = the sender's source timestamp, both from rclpy's
-message info. A timer polls the graph so topics that appear later are recorded too. The rig's
+Raw subscriptions: the CDR bytes are never deserialised. Two executors (parameter ``executor``):
+
+* ``events`` (default): rclpy's EventsExecutor, driven by timed ``spin_once`` (its ``spin()`` runs
+  no callbacks in the rclpy 9.1.2 wheel). It keeps up with several times the rig's rate, but
+  calls callbacks with the message only (a callback taking message info fails with
+  "SystemError: null argument to internal routine"), so log time = the callback's wall-clock
+  time and publish time = log time, as rosbag2 on Humble records them;
+* ``single_threaded``: the SingleThreadedExecutor with rclpy's message info: log time = the
+  middleware's ``received_timestamp``, publish time = the sender's ``source_timestamp``, and
+  gaps in each publisher's sequence numbers count as loss; it receives about half as much.
+
+A timer polls the graph so topics that appear later are recorded too. The rig's
 latched ``<prefix>/rig_config`` (std_msgs/String, YAML) is recorded and also copied into the
 bag's ``fourbar_rig`` metadata record. SIGINT/SIGTERM (rclpy's handlers), ``duration_s`` or a
 failed write end the recording; the bag is always finished (summary, indexes, metadata.yaml).
@@ -18,7 +27,8 @@ import time
 import rclpy
 import rclpy.exceptions
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -141,15 +151,21 @@ class RecorderNode(Node):
                          durability=DurabilityPolicy(q['durability']))
         self.recording.add_topic(name, type_name, offers, type_hash)
         on_message = self.recording.on_message
-
-        def callback(data, info, name=name):
-            try:
-                on_message(name, data, info['received_timestamp'] or time.time_ns(),
-                           info['source_timestamp'] or None,
-                           info.get('publication_sequence_number'),
-                           (info.get('publisher_gid') or {}).get('data'))
-            except FourbarError as exc:
-                self._stop(exc)
+        if self.params['executor'] == 'events':
+            def callback(data, name=name, now=time.time_ns):
+                try:
+                    on_message(name, data, now())
+                except FourbarError as exc:
+                    self._stop(exc)
+        else:
+            def callback(data, info, name=name):
+                try:
+                    on_message(name, data, info['received_timestamp'] or time.time_ns(),
+                               info['source_timestamp'] or None,
+                               info.get('publication_sequence_number'),
+                               (info.get('publisher_gid') or {}).get('data'))
+                except FourbarError as exc:
+                    self._stop(exc)
 
         self._subs[name] = self.create_subscription(cls, name, callback, qos, raw=True)
         self.get_logger().info(f'recording {name} [{type_name}] '
@@ -180,6 +196,22 @@ class RecorderNode(Node):
 
     def report(self):
         return self.recording.report() if self.recording else {}
+
+    def make_executor(self):
+        """A new executor of the kind the ``executor`` parameter names, with this node added."""
+        cls = EventsExecutor if self.params['executor'] == 'events' else SingleThreadedExecutor
+        executor = cls(context=self.context)
+        executor.add_node(self)
+        return executor
+
+    def spin_until_done(self, executor, timeout_s=None, step_s=0.1):
+        """Timed ``spin_once`` until ``done``, the context shuts down or ``timeout_s`` [s]."""
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while not self.done.done() and self.context.ok():
+            if end is not None and time.monotonic() >= end:
+                return False
+            executor.spin_once(timeout_sec=step_s)
+        return self.done.done()
 
     def _log_report(self):
         for topic, r in self.report().items():
@@ -213,17 +245,20 @@ class RecorderNode(Node):
 def main(args=None):
     """Entry point (jazzy talker shape); returns 0, 1 after a failed write, 2 on bad input."""
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = RecorderNode()
-        rclpy.spin_until_future_complete(node, node.done)
+        executor = node.make_executor()
+        node.spin_until_done(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except FourbarError as exc:
         print(f'recorder_node: {exc}', file=sys.stderr)
         code = 2
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
             if node.failure is not None:

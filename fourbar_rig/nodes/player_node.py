@@ -1,0 +1,120 @@
+"""Play a recorded bag back onto the ROS graph with its recorded timing (``fourbar-rig play``).
+
+The raw CDR bytes are published as recorded (``Publisher.publish(bytes)``), one publisher per
+topic with the QoS the recording's publishers offered (:func:`fourbar_rig.player.playback_qos`).
+Publishing needs no executor, so :meth:`PlayerNode.play` runs in the calling thread.
+"""
+import argparse
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fourbar_rig.errors import BagError, FourbarError
+from fourbar_rig.nodes.recorder_node import message_class
+from fourbar_rig.player import check_rate, iter_timed, playback_qos, topics_to_play
+
+__all__ = ['PlayerNode', 'main_play', 'main', 'build_parser']
+
+
+class PlayerNode(Node):
+    """Publishers for a bag's topics; :meth:`play` replays it. BagError on a bad bag/topic."""
+
+    def __init__(self, path, rate=1.0, topics=None, loop=False, qos_depth=100,
+                 node_name='fourbar_player', **kwargs):
+        self.path, self.rate, self.loop = path, check_rate(rate), bool(loop)
+        plan = topics_to_play(path, topics)      # before the node exists: fail without a node
+        super().__init__(node_name, **kwargs)
+        self.published = 0
+        self._pubs = {}
+        for topic, (type_name, offers) in plan.items():
+            cls = message_class(type_name)
+            if cls is None:
+                self.get_logger().warning(f'skipping {topic}: type {type_name} not installed')
+                continue
+            q = playback_qos(offers, qos_depth)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=q['depth'],
+                             reliability=ReliabilityPolicy(q['reliability']),
+                             durability=DurabilityPolicy(q['durability']))
+            self._pubs[topic] = self.create_publisher(cls, topic, qos)
+        if not self._pubs:
+            super().destroy_node()
+            raise BagError(f'no topic of {path} can be played here')
+
+    @property
+    def topics(self):
+        return sorted(self._pubs)
+
+    def wait_for_subscribers(self, timeout_s, should_stop=lambda: False):
+        """Wait until every publisher has a subscriber, at most ``timeout_s`` s; True if so."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and not should_stop():
+            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+                return True
+            time.sleep(0.02)
+        return all(p.get_subscription_count() > 0 for p in self._pubs.values())
+
+    def play(self, should_stop=lambda: False):
+        """Publish every message at its due time; returns how many were published."""
+        def stop():
+            return should_stop() or not self.context.ok()
+        for m in iter_timed(self.path, self.topics, self.rate, self.loop, stop):
+            self._pubs[m.topic].publish(m.data)
+            self.published += 1
+        return self.published
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog='fourbar-rig play',
+                                description='Publish a recording with its recorded timing.')
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--rate', type=float, default=1.0, help='playback speed factor (default 1)')
+    p.add_argument('--topics', nargs='+', default=None, help='only these topics')
+    p.add_argument('--loop', action='store_true', help='start again at the end')
+    p.add_argument('--qos-depth', type=int, default=100,
+                   help='publisher history depth [messages] (default 100)')
+    p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
+                   help='wait up to S s for every topic to have a subscriber (default 0)')
+    return p
+
+
+def main_play(argv=None):
+    """``fourbar-rig play FILE [--rate R] [--topics ...] [--loop]``; returns an exit code.
+
+    Arguments after ``--ros-args`` go to rclpy. A bad bag or option is one line on stderr, 2.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
+        argv, ros_args = argv[:i], argv[i:]
+    args = build_parser().parse_args(argv)
+    rclpy.init(args=['fourbar_player'] + ros_args)
+    node = None
+    try:
+        node = PlayerNode(args.bag, args.rate, args.topics, args.loop, args.qos_depth)
+        if args.wait_for_subscribers > 0:
+            node.wait_for_subscribers(args.wait_for_subscribers)
+        node.play()
+        node.get_logger().info(f'published {node.published} messages from {args.bag}')
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except FourbarError as exc:
+        print(f'fourbar-rig play: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(args=None):
+    return main_play(args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
