@@ -193,9 +193,16 @@ def fit_prony(data, n_terms, density=None, _sls=False):
         E_inf, E, tau = _law(p, n)
         return (predict(Material(kind, E_inf, E, tau, None), data) - y) / scale
 
-    sol = least_squares(residual, _start(data, n, t_pos if t_pos.size else data.time_s[1:]),
-                        method='lm', x_scale='jac', xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                        max_nfev=4000 * npar)
+    if not t_pos.size:
+        raise DataError(f'{data.source}: no sample at time_s > 0')
+    x0 = _start(data, n, t_pos)
+    # box in log space (moduli within e^+-25 of the start, tau within e^+-7 of the data's
+    # time span) keeps every trial law finite; an estimate on the box edge is not identified
+    lb = np.concatenate([x0[:1 + n] - 25, np.full(n, np.log(t_pos.min()) - 7)])
+    ub = np.concatenate([x0[:1 + n] + 25, np.full(n, np.log(t_pos.max()) + 7)])
+    sol = least_squares(residual, np.clip(x0, lb + 1e-9, ub - 1e-9), bounds=(lb, ub),
+                        method='trf', x_scale='jac', xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                        max_nfev=2000 * npar)
     order = np.concatenate([[0], 1 + np.argsort(sol.x[1 + n:])])
     perm = np.concatenate([order, n + order[1:]])
     p, J = sol.x[perm], sol.jac[:, perm]
@@ -228,7 +235,7 @@ def fit_model(data, model, density=None):
     if model == 'sls':
         return fit_sls(data, density)
     head, _, n = str(model).partition(':')
-    if head != 'prony' or not n.isdigit():
+    if head != 'prony' or not n.isdigit() or not 1 <= int(n) <= 10:
         raise ConfigError(f"--model {model!r}: expected 'sls' or 'prony:N' (N = 1..10)")
     return fit_prony(data, int(n), density)
 

@@ -124,6 +124,8 @@ class Simulation:
             return theta0 + w * t, np.full_like(t, w), np.zeros_like(t)
         return crank
 
+    MAP_MEMORY_LIMIT = 600e6   # bytes of step maps kept for a revolution; larger meshes stream
+
     def revolution_maps(self, rpm):
         """(A, b, matrices, t) of one revolution from crank angle 0, cached per speed."""
         key = float(rpm)
@@ -134,6 +136,35 @@ class Simulation:
                                    self._linear_axial())
             self._maps = {key: (A, b, mats, t)}
         return self._maps[key]
+
+    def _fits(self, rpm):
+        steps = self._grid(rpm)[2]
+        return steps * (3 * self.model.n) ** 2 * 8 <= self.MAP_MEMORY_LIMIT
+
+    def map_blocks(self, rpm, block=None):
+        """Yield (A, b) step maps of one revolution in blocks (all at once if they fit)."""
+        if self._fits(rpm):
+            A, b, _, _ = self.revolution_maps(rpm)
+            yield A, b
+            return
+        w, period, steps = self._grid(rpm)
+        t = np.linspace(0.0, period, steps + 1)
+        block = block or max(1, int(self.MAP_MEMORY_LIMIT / 4 / ((3 * self.model.n) ** 2 * 8)))
+        for k in range(0, steps, block):
+            A, b, _ = step_maps(self.model, t[k:k + block + 1], self.constant_speed(w),
+                                self.scheme, self._linear_axial())
+            yield A, b
+
+    def _initial_state(self, rpm):
+        w = rpm * 2 * math.pi / 60
+        st = self.model.rigid(*self.constant_speed(w)(np.zeros(1)))
+        from .newmark import _dense_terms, axial_forces_for
+        M, C, K, f, _ = _dense_terms(self.model, st, axial_forces_for(
+            self.model, st, self._linear_axial()))
+        n = self.model.n
+        x = np.zeros(3 * n)
+        x[2 * n:] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
+        return x
 
     def _linear_axial(self):
         mode = self.cfg.model.axial_force
@@ -148,19 +179,15 @@ class Simulation:
             raise ConfigError(f'revolutions = {revs!r} must be >= 1')
         if self.cfg.model.axial_force in ('lagged', 'iterated'):
             return self._transient_stepping(revs, rpm)
-        A, b, (M, C, K, f), t_rev = self.revolution_maps(rpm)
-        n = self.model.n
-        x = np.zeros(3 * n)
-        x[2 * n:] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
-        X = [x[None]]
+        _, period, steps = self._grid(rpm)
+        X = [self._initial_state(rpm)[None]]
         for r in range(revs):
-            Xr = propagate(A, b, X[-1][-1])
-            X.append(Xr[1:])
+            for A, b in self.map_blocks(rpm):
+                X.append(propagate(A, b, X[-1][-1])[1:])
             if self.progress:
                 self.progress(r + 1, revs)
         X = np.concatenate(X)
-        steps = len(t_rev) - 1
-        t = np.arange(len(X)) * (t_rev[-1] / steps)
+        t = np.arange(len(X)) * (period / steps)
         return self._result(t, X, rpm, steps)
 
     def _transient_stepping(self, revs, rpm, x0=None):
@@ -181,13 +208,14 @@ class Simulation:
     def steady_state(self, rpm=None, nonlinear_tol=1e-7, max_iter=15):
         """The periodic response of one revolution, by shooting on the one-revolution map."""
         rpm = rpm or self.cfg.rpm
-        A, b, _, t_rev = self.revolution_maps(rpm)
-        N = A.shape[0]
-        Phi = np.eye(A.shape[1])
-        c = np.zeros(A.shape[1])
-        for k in range(N):
-            Phi = A[k] @ Phi
-            c = A[k] @ c + b[k]
+        _, period, N = self._grid(rpm)
+        t_rev = np.linspace(0.0, period, N + 1)
+        Phi = np.eye(3 * self.model.n)
+        c = np.zeros(3 * self.model.n)
+        for A, b in self.map_blocks(rpm):
+            for k in range(A.shape[0]):
+                Phi = A[k] @ Phi
+                c = A[k] @ c + b[k]
         J = np.eye(len(c)) - Phi
         try:
             x0 = np.linalg.solve(J, c)
@@ -195,7 +223,7 @@ class Simulation:
             raise SolverError('one-revolution map has a Floquet multiplier 1: no unique '
                               'periodic steady state') from None
         if self.cfg.model.axial_force in ('lagged', 'iterated'):
-            scale = np.abs(propagate(A, b, x0)).max(axis=0) + 1e-300
+            scale = np.abs(self._propagate_revolution(rpm, x0)).max(axis=0) + 1e-300
             uv = slice(0, 2 * self.model.n)   # converge on displacement and velocity
             for _ in range(max_iter):      # quasi-Newton shooting on the nonlinear map
                 X = self._transient_stepping(1, rpm, x0)._X
@@ -207,7 +235,7 @@ class Simulation:
                                   f'{self.cfg.model.axial_force!r} did not converge in '
                                   f'{max_iter} iterations')
         else:
-            X = propagate(A, b, x0)
+            X = self._propagate_revolution(rpm, x0)
         n2 = 2 * self.model.n
         scale = np.abs(X[:, :n2]).max(axis=0) + 1e-300
         residual = float(np.max(np.abs(X[-1, :n2] - X[0, :n2]) / scale))
@@ -215,6 +243,12 @@ class Simulation:
         out = self._result(t, X, rpm, N)
         out.periodicity_residual, out.steady = residual, True
         return out
+
+    def _propagate_revolution(self, rpm, x0):
+        X = [x0[None]]
+        for A, b in self.map_blocks(rpm):
+            X.append(propagate(A, b, X[-1][-1])[1:])
+        return np.concatenate(X)
 
     def _result(self, t, X, rpm, steps):
         n = self.model.n
