@@ -66,8 +66,8 @@ def prony_creep_series(E_inf, E_i, tau_i):
 
     Laplace inversion by residues of J^(s) = 1/(s Q(s)), Q(s) = s E^(s) = E_inf + sum_i E_i s
     tau_i/(1 + s tau_i).  The zeros s_j = -1/lambda_j of Q interlace the relaxation times: one
-    lambda_j in each (tau_(k), tau_(k+1)) and one above the largest tau, where Q is monotone, so
-    brentq finds each.  J_inf = 1/E_inf, J_j = lambda_j/Q'(s_j) > 0, sum J_j = 1/E_inf - 1/E0.
+    lambda_j in each (tau_(k), tau_(k+1)) and one above the largest tau, where Q is monotone;
+    brentq finds each as the zero of Q times the two pole factors (continuous, bracketed).  J_inf = 1/E_inf, J_j = lambda_j/Q'(s_j) > 0, sum J_j = 1/E_inf - 1/E0.
     E_inf, E_i [Pa] (> 0; zero-modulus branches are ignored), tau_i [s].  Returns (J_inf [1/Pa],
     J_j [1/Pa], lambda_j [s]) with arrays of shape (N,) sorted by lambda.
     """
@@ -76,17 +76,24 @@ def prony_creep_series(E_inf, E_i, tau_i):
     taus, inv = np.unique(tau_i[keep], return_inverse=True)
     mods = np.bincount(inv, weights=E_i[keep], minlength=taus.size)
 
-    def q_of_lam(lam):                     # Q(-1/lambda), increasing in lambda between poles
-        return E_inf + np.sum(mods * taus / (taus - lam))
+    N = taus.size
 
-    upper = 2.0 * taus[-1] + 2.0 * np.sum(mods * taus) / E_inf if taus.size else 0.0
+    def g(lam, k):       # Q(-1/lam) (lam - tau_k)(tau_k+1 - lam): no poles, sign change at ends
+        other = np.ones(N, bool)
+        other[k:k + 2] = False
+        rest = E_inf + np.sum(mods[other] * taus[other] / (taus[other] - lam))
+        below = lam - taus[k]
+        if k + 1 == N:
+            return below * rest - mods[k] * taus[k]
+        above = taus[k + 1] - lam
+        return below * above * rest - mods[k] * taus[k] * above + mods[k + 1] * taus[k + 1] * below
+
+    upper = 2.0 * taus[-1] + 2.0 * np.sum(mods * taus) / E_inf if N else 0.0
     edges = np.append(taus, upper)
-    lam = np.array([brentq(q_of_lam, a * (1 + 1e-13), b * (1 - 1e-13) if k < taus.size - 1 else b,
-                           xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
-                    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:]))])
-    s = -1.0 / lam if lam.size else lam
-    dq = np.array([np.sum(mods * taus / (1.0 + sj * taus) ** 2) for sj in s])
-    return 1.0 / E_inf, lam / dq if lam.size else lam, lam
+    lam = np.array([brentq(g, edges[k], edges[k + 1], args=(k,), xtol=1e-300,
+                           rtol=4 * np.finfo(float).eps, maxiter=500) for k in range(N)])
+    dq = np.array([np.sum(mods * taus / (1.0 - taus / lj) ** 2) for lj in lam])
+    return 1.0 / E_inf, (lam / dq if N else lam), lam
 
 
 def prony_creep_compliance(t, E_inf, E_i, tau_i):
