@@ -17,7 +17,7 @@ Speed without a compiled kernel. A Python loop over the n rows costs about 10 Nu
 cell of its exit row) is computed for all K segments at once, (2) the K matrices are chained to
 find where the optimal path crosses each segment boundary, and (3) one forward pass, again over
 all segments at once, carries the sums from each known entry cell to its known exit cell. That
-is O(n w**2) element work in O(w sqrt(n w)) NumPy calls. It is exact: an optimal path restricted
+is O(n w**2) element work in O(sqrt(n w)) NumPy calls. It is exact: an optimal path restricted
 to a segment is an optimal path between its crossing cells (with ties, any one optimal path is
 reported). Bands wider than 64 cells use the row loop, a row's horizontal steps being one
 prefix minimum (`_carry_rows`).
@@ -26,7 +26,6 @@ prefix minimum (`_carry_rows`).
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from fourbar_rig.errors import MetricsError
 

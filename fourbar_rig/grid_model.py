@@ -11,7 +11,8 @@ or none, the rigid-body and gravity loads) are therefore, at each grid angle i, 
 
 The coefficients come from the core itself, evaluated at four (w, a) pairs; a fifth pair checks
 the structure at construction (SolverError if a model change ever breaks it).  A step then needs
-a few 36 x 36 products instead of rebuilding every element matrix and the quasi-static solve:
+a few 36 x 36 products and a banded LU (LAPACK gbtrf/gbtrs; the DOF numbering keeps the matrices
+banded) instead of rebuilding every element matrix and the quasi-static solve:
 ``newmark.step_maps`` builds the 3n x 3n map of one step in about 0.7 ms here, the step below
 costs about 40 us.  The step is ``newmark.step_maps``'s generalized-alpha algebra applied to the
 state directly (Chung & Hulbert 1993; Newmark's average acceleration for alpha_m = alpha_f = 0):
@@ -27,6 +28,7 @@ state directly (Chung & Hulbert 1993; Newmark's average acceleration for alpha_m
 __all__ = ['GridModel', 'grid_steps']
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .errors import SolverError
 from .newmark import axial_forces_for
@@ -62,6 +64,8 @@ class GridModel:
         self.f2 = (fp + fm - 2 * f00) / (2 * W * W)
         self.f3 = (fa - f00) / Al
         self._check(0.63 * W, -0.37 * Al)
+        self.bandwidth = _bandwidth(self.M, self.C0, self.C1, self.K0, self.K1, self.K2, self.K3)
+        self._band_index()
 
     @property
     def n(self):
@@ -83,6 +87,21 @@ class GridModel:
             if not err <= 1e-9:
                 raise SolverError(f'grid model: {name} is not the expected polynomial in the crank '
                                   f'speed and acceleration (relative error {err:.3g})')
+
+    def _band_index(self):
+        n, kl = self.n, self.bandwidth
+        i, j = np.meshgrid(np.arange(n), np.arange(n), indexing='ij')
+        inside = np.abs(i - j) <= kl
+        self._band_rows, self._band_cols = (2 * kl + i - j)[inside], j[inside]
+        self._dense_rows, self._dense_cols = i[inside], j[inside]
+
+    def band(self, S):
+        """(T, n, n) matrices of bandwidth ``self.bandwidth`` -> LAPACK gbtrf storage
+        (T, 3 kl + 1, n)."""
+        kl = self.bandwidth
+        ab = np.zeros((S.shape[0], 3 * kl + 1, self.n))
+        ab[:, self._band_rows, self._band_cols] = S[:, self._dense_rows, self._dense_cols]
+        return ab
 
     def matrices(self, i, w, a):
         """Dense M, C, K (T, n, n) and f (T, n) at grid indices i (T,) and crank speed w [rad/s]
@@ -106,8 +125,8 @@ def grid_steps(gm, scheme, i, w, a, t, x0):
     am, af, be, ga = scheme.alpha_m, scheme.alpha_f, scheme.beta, scheme.gamma
     h = np.diff(np.asarray(t, float))
     hh = h[:, None, None]
-    S = (1 - am) * M[1:] + (1 - af) * (ga * hh * C[1:] + be * hh * hh * K[1:])
-    Si = np.linalg.inv(S)
+    S = gm.band((1 - am) * M[1:] + (1 - af) * (ga * hh * C[1:] + be * hh * hh * K[1:]))
+    kl = gm.bandwidth
     X = np.empty((h.size + 1, 3 * n))
     X[0] = x0
     u, v, acc = x0[:n], x0[n:2 * n], x0[2 * n:]
@@ -121,8 +140,21 @@ def grid_steps(gm, scheme, i, w, a, t, x0):
             rhs -= af * (C[k] @ v + K[k] @ u - f[k])
         if am:
             rhs -= am * (M[k] @ acc)
-        acc = Si[k] @ rhs
+        lu, piv, info = lapack.dgbtrf(S[k], kl, kl)
+        acc, info2 = lapack.dgbtrs(lu, kl, kl, rhs, piv)
+        if info or info2:
+            raise SolverError(f'grid step {k}: the Newmark matrix is singular (LAPACK info '
+                              f'{info or info2})')
         u = u_p + ca[k] * acc
         v = v_p + ga * hk * acc
         X[k + 1, :n], X[k + 1, n:2 * n], X[k + 1, 2 * n:] = u, v, acc
     return X
+
+
+def _bandwidth(*mats):
+    """Largest |i - j| of a nonzero entry in any of the (T, n, n) stacks."""
+    nz = np.zeros(mats[0].shape[1:], bool)
+    for m in mats:
+        nz |= np.any(m != 0.0, axis=0)
+    i, j = np.nonzero(nz)
+    return int(np.max(np.abs(i - j))) if i.size else 0

@@ -35,6 +35,7 @@ COLUMNS = ('time_s', 'strain', 'stress_Pa')
 @dataclass(frozen=True)
 class TestData:
     """kind ('relaxation'|'creep'|'history'), time [s], strain [-], stress [Pa] (n,), source."""
+    __test__ = False                 # not a pytest class
     kind: str
     time_s: np.ndarray
     strain: np.ndarray
@@ -52,10 +53,10 @@ def make_test_data(time_s, strain, stress_Pa, source='<arrays>', min_rows=5):
     eps, sig = (np.broadcast_to(np.asarray(v, float), t.shape).copy() for v in (strain, stress_Pa))
     if t.ndim != 1 or t.size < min_rows:
         raise DataError(f'{source}: too short: {t.size} data rows, need at least {min_rows}')
-    bad = np.flatnonzero(np.diff(t) <= 0)
+    bad = np.flatnonzero(~(np.diff(t) > 0))
     if bad.size:
-        raise DataError(f'{source}: time_s not increasing at data row {bad[0] + 2} '
-                        f'({t[bad[0]]!r} then {t[bad[0] + 1]!r})')
+        raise DataError(f'{source}: time_s not increasing at sample {bad[0] + 1} '
+                        f'({float(t[bad[0]])!r} then {float(t[bad[0] + 1])!r})')
     if _constant(eps) and not _constant(sig) and eps[0] != 0:
         kind = 'relaxation'
     elif _constant(sig) and not _constant(eps) and sig[0] != 0:
@@ -64,6 +65,9 @@ def make_test_data(time_s, strain, stress_Pa, source='<arrays>', min_rows=5):
         kind = 'history'
     else:
         raise DataError(f'{source}: strain and stress_Pa carry no test (constant or zero)')
+    if kind != 'history' and t[0] < 0:
+        raise DataError(f'{source}: a {kind} test starts at time_s = 0 (the load step); '
+                        f'got time_s = {float(t[0])!r}')
     return TestData(kind, t, eps, sig, source)
 
 
@@ -100,6 +104,10 @@ def read_test_csv(path, strain=None, stress=None, min_rows=5):
                 raise DataError(f'{path}: line {n}, column {header[j]}: {cell!r} is not a '
                                 'finite number')
     cols = dict(zip(header, data.T))
+    bad = np.flatnonzero(~(np.diff(cols['time_s']) > 0))
+    if bad.size:
+        raise DataError(f'{path}: line {rows[bad[0] + 1][0]}, column time_s: '
+                        f'{rows[bad[0] + 1][1][header.index("time_s")]!r} does not increase')
     for key, given, what in (('strain', strain, 'strain of the relaxation test'),
                              ('stress_Pa', stress, 'stress of the creep test')):
         if key not in cols:
@@ -260,8 +268,9 @@ def ringdown_estimate(t, y, method='logdec', min_peaks=4):
     """Natural frequency and damping ratio of a free-decay trace y(t) (t [s], uniform).
 
     'logdec' (Figs. 4-6, 4-7): positive peaks of y - median(y), each refined by a least-squares
-    parabola over +-36 degrees of the dominant (FFT) period, kept while above 10x the noise; damped period T_d = slope of peak time against
-    peak number, sigma = -slope of ln(peak) against time (least squares, with standard errors);
+    parabola over +-36 degrees of the dominant (FFT) period, kept while above 10x the noise;
+    damped period T_d = slope of peak time against peak number, sigma = -slope of ln(peak)
+    against time (least squares, with standard errors);
     log decrement delta = sigma T_d, zeta = delta/sqrt(4 pi^2 + delta^2), f_n = sqrt(sigma^2 +
     (2 pi/T_d)^2)/(2 pi).  'fit': least squares of y = c + e^(-sigma t)(a cos wt + b sin wt)
     started from 'logdec'; uncertainties from its covariance.

@@ -29,7 +29,7 @@ WEIGHTS = (0.4, 0.2, 0.2, 0.2)        # corridor, phase, magnitude, slope (ISO/T
 GRADES = ((0.94, 'excellent'), (0.8, 'good'), (0.58, 'fair'))
 DTW_WINDOW = 0.1                       # band radius as a fraction of the length
 DTW_MAX_RADIUS = 10                    # [samples]
-MIN_SAMPLES = 16
+MIN_SAMPLES = 16                        # a 9-point slope smoothing and a phase window >= 3
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,7 @@ def phase_score(shift, n, eps_p=0.2, kp=1.0):
 
 
 def overlap(comparison, reference, shift):
-    """The phase-corrected pair: (C[i + shift], T[i]) over the overlapping i, two (n - |shift|,)."""
+    """The phase-corrected pair (C[i + shift], T[i]) over the overlap, each (n - |shift|,)."""
     c = np.asarray(comparison, dtype=float)
     t = np.asarray(reference, dtype=float)
     n = c.size

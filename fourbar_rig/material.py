@@ -1,6 +1,6 @@
 """Linear viscoelastic laws of the links: elastic, standard linear solid (SLS), Prony series.
 
-All laws are generalized Maxwell models (Simo & Hughes 1998, Computational Inelasticity §10.1):
+All laws are generalized Maxwell models (Simo & Hughes 1998, Computational Inelasticity, Ch. 10):
     E(t) = E_inf + sum_i E_i exp(-t/tau_i),     E0 = E(0) = E_inf + sum_i E_i,
     sigma(t) = E_inf eps(t) + sum_i h_i(t),     h_i(t) = E_i int_0^t exp(-(t-s)/tau_i) deps(s).
 Elastic: no branch.  SLS: one branch, E_1 = E0 - E_inf, tau_1 = tau.  The SLS ODE of the thesis
@@ -28,16 +28,17 @@ Composite (+-45 deg graphite-epoxy) constants, derived from what the text states
   and gives tan(delta) = (E0-E_inf) w tau/(E_inf + E0 (w tau)^2) ~ 0.002..0.007, zeta ~ 0.001..
   0.004: less than steel's 0.01, although the ring-down tests found the laminate "much higher".
   This is the first-order model's limit the thesis names (Ch. 7).  One fast Maxwell branch fixes
-  it without changing the ramp moduli: E_2 = 0.105 E0 = 0.330e6 psi (2.28 GPa), tau_2 =
-  0.951/omega_1 gives a loss-factor peak tan(delta) = r/(2 sqrt(1+r)) = 0.05 (zeta = 0.025,
-  2.5x steel) at the first bending mode omega_1 (tau_2 = 5.0 ms for f_1 = 30 Hz); it has relaxed
-  within ~5 tau_2 = 25 ms of the 0.5 s ramp.  The rig model should use this 3-parameter-plus-
-  one-branch Prony series (E_inf 9.515 GPa; 12.16 GPa @ 1.212 s; 2.28 GPa @ tau_2), keep the pure
-  SLS for the thesis comparison, and replace both by a fit of real ramp/relaxation and ring-down
-  data (fourbar_rig.identification) when available.
+  it: E_2 = 0.105 (E_inf + E_1) = 0.330e6 psi (2.28 GPa), tau_2 = 0.951/omega_1 puts the loss-
+  factor peak r/(2 sqrt(1+r)) = 0.05 (zeta = 0.025, 2.5x steel) at the first bending mode
+  omega_1 (tau_2 = 5.0 ms for f_1 = 30 Hz; zeta > 0.014 from 5 to 100 Hz).  It has relaxed 25
+  ms into the 0.5 s ramp, so that ramp still reads 3.18e6 (tangent over the first 5 % of load;
+  3.27e6 over 2 %) and 2.838e6 psi (secant).  The rig model should use this Prony series
+  (E_inf 9.515 GPa; 12.16 GPa @ 1.212 s; 2.28 GPa @ tau_2; E0 = 23.95 GPa), keep the pure SLS
+  for the thesis comparison, and replace both by fits of real ramp/relaxation and ring-down
+  data (fourbar_rig.identification) when they exist.
 
 Integration (per element, per branch): exact exponential update for strain linear in the step
-(Taylor, Pister & Goudreau 1970; Simo & Hughes 1998 eq. 10.3.10), and the thesis' trapezoidal
+(Taylor, Pister & Goudreau 1970; Simo & Hughes 1998 Ch. 10), and the thesis' trapezoidal
 rule (eqs. 2-2.19..2-2.23) in the same internal-variable form.  SI units throughout.
 """
 
@@ -67,7 +68,8 @@ def prony_creep_series(E_inf, E_i, tau_i):
     Laplace inversion by residues of J^(s) = 1/(s Q(s)), Q(s) = s E^(s) = E_inf + sum_i E_i s
     tau_i/(1 + s tau_i).  The zeros s_j = -1/lambda_j of Q interlace the relaxation times: one
     lambda_j in each (tau_(k), tau_(k+1)) and one above the largest tau, where Q is monotone;
-    brentq finds each as the zero of Q times the two pole factors (continuous, bracketed).  J_inf = 1/E_inf, J_j = lambda_j/Q'(s_j) > 0, sum J_j = 1/E_inf - 1/E0.
+    brentq finds each as the zero of Q times the two pole factors (continuous, bracketed).
+    J_inf = 1/E_inf, J_j = lambda_j/Q'(s_j) > 0, sum J_j = 1/E_inf - 1/E0.
     E_inf, E_i [Pa] (> 0; zero-modulus branches are ignored), tau_i [s].  Returns (J_inf [1/Pa],
     J_j [1/Pa], lambda_j [s]) with arrays of shape (N,) sorted by lambda.
     """
@@ -197,12 +199,13 @@ def parse_material(mapping, where='material'):
         for k, term in enumerate(terms):
             _keys(term, {'E', 'tau'}, f'{where}.terms[{k}]')
         E_i = np.array([_number(m, 'E', f'{where}.terms[{k}]', 'Pa') for k, m in enumerate(terms)])
-        tau_i = np.array([_number(m, 'tau', f'{where}.terms[{k}]', 's') for k, m in enumerate(terms)])
+        tau_i = np.array([_number(m, 'tau', f'{where}.terms[{k}]', 's')
+                          for k, m in enumerate(terms)])
         return Material('prony', E_inf, E_i, tau_i, density)
     forms = [f for f in ('E0', 'thesis', 'listing') if f in mapping]
     if len(forms) != 1 or (forms != ['E0'] and ({'E_inf', 'tau'} & set(mapping))):
         raise ConfigError(f'{where}: give exactly one SLS form: E0/E_inf/tau, thesis: {{E1, E2, '
-                          f'mu1}} or listing: {{G1, G2, eta}}; got keys {sorted(map(str, mapping))}')
+                          f'mu1}} or listing: {{G1, G2, eta}}; got {sorted(map(str, mapping))}')
     if forms == ['thesis']:
         m, w = mapping['thesis'], f'{where}.thesis'
         _keys(m, {'E1', 'E2', 'mu1'}, w)
@@ -235,11 +238,12 @@ def _dt(dt):
 def exponential_update_factors(E_i, tau_i, dt):
     """Exact update h_i^(n+1) = decay_i h_i^n + gain_i (eps^(n+1) - eps^n), strain linear in step.
 
-    decay_i = exp(-dt/tau_i), gain_i = E_i g_i, g_i = (tau_i/dt)(1 - exp(-dt/tau_i)) (Simo &
-    Hughes 1998 eq. 10.3.10).  Unconditionally stable; exact for piecewise-linear strain, second
-    order otherwise.  For a beam element with stiffness k at reference modulus Eref the internal
-    force h_i is updated with gain_i k/Eref (q^(n+1) - q^n).  E_i [Pa], tau_i [s], dt [s]
-    broadcast together (e.g. (N,) with (n_steps, 1)); returns (decay [-], gain [Pa]).
+    decay_i = exp(-dt/tau_i), gain_i = E_i g_i, g_i = (tau_i/dt)(1 - exp(-dt/tau_i)) (Taylor et
+    al. 1970; Simo & Hughes 1998 Ch. 10).  Unconditionally stable; exact for piecewise-linear
+    strain, second order otherwise.  For a beam element with stiffness k at reference modulus
+    Eref the internal force h_i is updated with gain_i k/Eref (q^(n+1) - q^n).  E_i [Pa],
+    tau_i [s], dt [s] broadcast together (e.g. (N,) with (n_steps, 1)); returns (decay [-],
+    gain [Pa]).
     """
     x = _dt(dt) / np.asarray(tau_i, float)
     return np.exp(-x), np.asarray(E_i, float) * (-np.expm1(-x) / x)

@@ -53,6 +53,7 @@ class Specimen:
 @dataclass(frozen=True)
 class TestRun:
     """One virtual test: its label, time [s], strain [-], stress [Pa] and force [N] (n,)."""
+    __test__ = False                 # not a pytest class
     label: str
     time_s: np.ndarray
     strain: np.ndarray

@@ -2,8 +2,8 @@
 
 Both are sampled on one uniform crank-angle grid covering one revolution, angle_k = k * 360/n
 degrees (as `fourbar_rig.revolutions` makes it), so they are periodic in the grid. Sums over the
-grid stand for integrals over a revolution (the rectangle rule, exact for trigonometric
-polynomials of degree < n). Errors without a unit suffix are in the traces' own unit.
+grid stand for integrals over a revolution (the rectangle rule, exact for products of
+harmonics below n/2). Errors without a unit suffix are in the traces' own unit.
 
 Sources: Sprague & Geers (2004), "A spectral-element method for modelling cavitation in
 transient fluid-structure interaction", Int. J. Numer. Meth. Engng 60(15):2467-2499, after
@@ -44,7 +44,7 @@ def check_pair(measured, reference):
 
 
 def grid_step_deg(angle_deg, n):
-    """Step [deg] of a uniform grid of n angles covering one revolution, angle_k = a_0 + k 360/n."""
+    """Step [deg] of a uniform grid of n angles over one revolution, angle_k = a_0 + k 360/n."""
     a = np.asarray(angle_deg, dtype=float)
     if a.shape != (n,):
         raise MetricsError(f'angle grid has shape {a.shape}, the traces {n} samples')

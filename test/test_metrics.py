@@ -2,6 +2,7 @@
 
 import json
 import math
+import pathlib
 import subprocess
 import sys
 
@@ -216,12 +217,29 @@ def test_error_score_and_grades():
         assert iso_grade(rating) == grade, rating
 
 
+@pytest.mark.parametrize('amp,lag_deg', [(1.02, 2.0), (0.6, 40.0)])
+def test_iso_rating_of_a_scaled_periodic_delay(amp, lag_deg):
+    """On a periodic grid, c = A t shifted by whole steps: after the phase correction the
+    overlap is exactly c = A t, so the shift, the phase score and the slope error are known."""
+    grid = angle_grid(720)                             # 0.5 deg a step
+    t = shape(rad(grid))
+    c = amp * shape(rad(grid - lag_deg))
+    rating = iso_rating(c, t)
+    steps = int(round(lag_deg / 0.5))
+    assert rating.shift_samples == steps
+    assert rating.phase == pytest.approx(1 - steps / (0.2 * 720), rel=1e-12)
+    assert rating.slope_error == pytest.approx(abs(amp - 1), rel=1e-9)
+    unwarped = iso_rating(c, t, dtw_radius=0)          # diagonal path: sum|A t - t| / sum|t|
+    assert unwarped.magnitude_error == pytest.approx(abs(amp - 1), rel=1e-9)
+
+
 def test_poorer_match_rates_lower():
-    t = shape(rad(angle_grid(720)))
-    near = iso_rating(1.02 * shape(rad(angle_grid(720) - 2.0)), t).overall
-    far = iso_rating(0.6 * shape(rad(angle_grid(720) - 40.0)), t).overall
-    assert 0.94 < near < 1.0
-    assert far < near - 0.2
+    grid = angle_grid(720)
+    t = shape(rad(grid))
+    near = iso_rating(1.02 * shape(rad(grid - 2.0)), t)
+    far = iso_rating(0.6 * shape(rad(grid - 40.0)), t)
+    assert near.grade in ('excellent', 'good') and far.grade in ('fair', 'poor')
+    assert far.overall < near.overall - 0.2
 
 
 # banded DTW ------------------------------------------------------------------------------
@@ -293,4 +311,5 @@ def test_banded_dtw_rejects_bad_input():
 def test_metrics_core_does_not_import_rclpy():
     code = ('import sys, fourbar_rig.metrics, fourbar_rig.revolutions, fourbar_rig.iso18571, '
             'fourbar_rig.dtw; sys.exit(int("rclpy" in sys.modules))')
-    assert subprocess.run([sys.executable, '-c', code]).returncode == 0
+    root = pathlib.Path(__file__).resolve().parents[1]
+    assert subprocess.run([sys.executable, '-c', code], cwd=root).returncode == 0

@@ -141,6 +141,8 @@ class RecorderNode(Node):
 
     def _subscribe(self, name, type_name, cls):
         pubs = self.get_publishers_info_by_topic(name)
+        if not pubs:         # only subscribers so far: wait for a publisher to match its QoS
+            return
         offers = [offered_qos(e) for e in pubs]
         hashes = {str(e.topic_type_hash) for e in pubs} - {'INVALID'}
         type_hash = hashes.pop() if len(hashes) == 1 else None
