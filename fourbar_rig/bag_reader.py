@@ -74,6 +74,9 @@ def _check_framing(path):
             tail = f.read(8)
     except OSError as exc:
         raise BagError(f'cannot read {path}: {exc.strerror}') from None
+    if head != MAGIC and MAGIC.startswith(head):
+        raise BagError(f'{path} is truncated: {size} bytes, not even the MCAP magic '
+                       f'(`fourbar-rig bag recover` makes it an empty bag file)')
     if head != MAGIC:
         raise BagError(f'{path} is not an MCAP file (no MCAP magic at its start)')
     if size < 16 or tail != MAGIC:

@@ -224,7 +224,11 @@ def finalize_in_place(path):
     try:
         with open(path, 'r+b') as f:
             size = os.fstat(f.fileno()).st_size
-            scan = _scan(f, size)
+            if size < len(MAGIC) and MAGIC.startswith(f.read()):   # killed before the header
+                f.seek(0)
+                f.write(MAGIC)
+            f.seek(0)
+            scan = _scan(f, max(size, len(MAGIC)))
             if scan is None:
                 raise BagError(f'{path} is not an MCAP file (no MCAP magic and header at its '
                                f'start); nothing to recover')

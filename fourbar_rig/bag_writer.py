@@ -31,6 +31,7 @@ import mcap
 from mcap.writer import CompressionType, Writer
 
 from fourbar_rig import __version__
+from fourbar_rig.bag_sink import FileSink, WriteFailed
 from fourbar_rig.bag_yaml import bag_metadata, dump_yaml, metadata_yaml, qos_profiles_yaml
 from fourbar_rig.errors import BagError
 from fourbar_rig.msgdefs import message_definition, type_hash as default_type_hash
@@ -45,46 +46,6 @@ MIN_SPLIT_SIZE = 1024               # bytes, MCAPStorage::get_minimum_split_file
 RIG_METADATA_NAME = 'fourbar_rig'
 # rosbag2 leaves libmcap's 'libmcap <version>'; ours names both writers the same way.
 LIBRARY = f'fourbar_rig {__version__}; mcap-python {mcap.__version__}'
-
-
-class _Sink:
-    """Unbuffered file with a byte position; a failed write truncates back to the last good one."""
-
-    def __init__(self, path):
-        self.path = path
-        self._f = open(path, 'wb', buffering=0)
-        self._pos = 0
-
-    def write(self, data):
-        view = memoryview(data)
-        done = 0
-        try:
-            while done < len(view):
-                done += self._f.write(view[done:])
-        except OSError as exc:
-            try:
-                os.ftruncate(self._f.fileno(), self._pos)
-            except OSError:
-                pass
-            raise _WriteFailed(exc) from exc
-        self._pos += done
-        return done
-
-    def tell(self):
-        return self._pos
-
-    def flush(self):
-        pass
-
-    def close(self):
-        if not self._f.closed:
-            self._f.close()
-
-
-class _WriteFailed(Exception):
-    def __init__(self, cause):
-        super().__init__(str(cause))
-        self.cause = cause
 
 
 class BagWriter:
@@ -261,7 +222,7 @@ class BagWriter:
         rel = f'{self.name}_{len(self._files)}.mcap'
         path = os.path.join(self.bag_dir, rel)
         try:
-            self._sink = _Sink(path)
+            self._sink = FileSink(path)
         except OSError as exc:
             raise BagError(f'cannot open {path} for writing: {exc.strerror}') from None
         self._files.append({'path': rel, 'starting_time_ns': 0, 'duration_ns': 0,
@@ -324,7 +285,7 @@ class BagWriter:
     def _guard(self, fn, *args):
         try:
             return fn(*args)
-        except _WriteFailed as exc:
+        except WriteFailed as exc:
             self._fail(exc.cause)
 
     def _fail(self, cause):

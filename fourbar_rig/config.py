@@ -51,6 +51,7 @@ class ModelOptions:
     coupling: str = 'full'           # 'full' rotating-frame terms, or 'thesis' (eq. 3-1.8 dropped)
     axial_force: str = 'quasistatic'  # geometric stiffness force: quasistatic|lagged|iterated|none
     gravity: tuple = (0.0, 0.0)      # m/s^2 in the mechanism plane
+    viscoelastic_update: str = 'exact'  # internal variables: exact exponential | trapezoidal
 
 
 @dataclass
@@ -213,14 +214,17 @@ def parse_config(raw, source=''):
             raise ConfigError('damping.pairs: the two frequencies must differ')
     else:
         pairs = ((0.0, 1.0),)
-    m = _keys(raw.get('model') or {}, 'model', optional=('coupling', 'axial_force', 'gravity'))
+    m = _keys(raw.get('model') or {}, 'model',
+              optional=('coupling', 'axial_force', 'gravity', 'viscoelastic_update'))
     grav = m.get('gravity', [0.0, 0.0]) or [0.0, 0.0]
     if not (isinstance(grav, (list, tuple)) and len(grav) == 2):
         raise ConfigError(f'model.gravity = {grav!r} must be [gx, gy] in m/s^2')
     model = ModelOptions(_choice(m.get('coupling', 'full'), 'model.coupling', ('full', 'thesis')),
                          _choice(m.get('axial_force', 'quasistatic'), 'model.axial_force',
                                  ('quasistatic', 'lagged', 'iterated', 'none')),
-                         (float(grav[0]), float(grav[1])))
+                         (float(grav[0]), float(grav[1])),
+                         _choice(m.get('viscoelastic_update', 'exact'),
+                                 'model.viscoelastic_update', ('exact', 'trapezoidal')))
     it = _keys(raw.get('integration') or {}, 'integration',
                optional=('scheme', 'rho_inf', 'step_deg', 'step_s', 'revolutions'))
     integ = Integration(_choice(it.get('scheme', 'newmark'), 'integration.scheme',

@@ -25,13 +25,14 @@ state directly (Chung & Hulbert 1993; Newmark's average acceleration for alpha_m
 (subscripts 0/1: the step's ends).  Tests check it against ``newmark.step_maps`` + ``propagate``.
 """
 
-__all__ = ['GridModel', 'grid_steps']
+__all__ = ['GridModel', 'GaugeMap', 'grid_maps', 'grid_steps']
 
 import numpy as np
 from scipy.linalg import lapack
 
 from .errors import SolverError
 from .newmark import axial_forces_for
+from .outputs import gauge_readings
 
 _CHECK_ANGLES = 8
 
@@ -115,40 +116,107 @@ class GridModel:
 
 
 def grid_steps(gm, scheme, i, w, a, t, x0):
-    """States (K+1, 3n) at the grid points 0..K, from x0 = (u, v, a) at point 0.
+    """States (K+1, 3n) at the grid points 0..K from x0 = (u, v, a) at point 0, stepping the
+    state directly (cheaper than forming the maps when they are used once).
 
-    i (K+1,): grid indices; w, a (K+1,): crank speed [rad/s] and acceleration [rad/s^2] there;
-    t (K+1,): their instants [s], increasing.  Algebra in the module docstring.
+    i, w, a, t as for :func:`grid_maps`.  Per step: rhs = F - Q x (Q, F gather the module
+    docstring's right-hand side, linear in x), a1 = S^-1 rhs (banded LU), then the Newmark
+    update of (u, v) as a 3 x 3 combination of (u, v, a) plus (beta h^2, gamma h, 1) a1.
     """
     M, C, K, f = gm.matrices(i, w, a)
-    n = gm.n
+    n, kl = gm.n, gm.bandwidth
     am, af, be, ga = scheme.alpha_m, scheme.alpha_f, scheme.beta, scheme.gamma
     h = np.diff(np.asarray(t, float))
     hh = h[:, None, None]
+    cu, cv = hh * hh * (0.5 - be), hh * (1 - ga)
     S = gm.band((1 - am) * M[1:] + (1 - af) * (ga * hh * C[1:] + be * hh * hh * K[1:]))
-    kl = gm.bandwidth
+    Q = np.concatenate([(1 - af) * K[1:] + af * K[:-1],
+                        (1 - af) * (hh * K[1:] + C[1:]) + af * C[:-1],
+                        (1 - af) * (cu * K[1:] + cv * C[1:]) + am * M[:-1]], axis=-1)
+    F = (1 - af) * f[1:] + af * f[:-1]
+    L = np.zeros((h.size, 3, 3))
+    L[:, 0, 0] = L[:, 1, 1] = 1.0
+    L[:, 0, 1], L[:, 0, 2], L[:, 1, 2] = h, cu[:, 0, 0], cv[:, 0, 0]
+    ell = np.stack([be * h * h, ga * h, np.ones_like(h)], axis=-1)[..., None]
     X = np.empty((h.size + 1, 3 * n))
     X[0] = x0
-    u, v, acc = x0[:n], x0[n:2 * n], x0[2 * n:]
-    cu, cv, ca = h * h * (0.5 - be), h * (1 - ga), be * h * h
+    x3 = X[0].reshape(3, n)
     for k in range(h.size):
-        hk = h[k]
-        u_p = u + hk * v + cu[k] * acc
-        v_p = v + cv[k] * acc
-        rhs = (f[k + 1] - C[k + 1] @ v_p - K[k + 1] @ u_p) * (1 - af)
-        if af:
-            rhs -= af * (C[k] @ v + K[k] @ u - f[k])
-        if am:
-            rhs -= am * (M[k] @ acc)
         lu, piv, info = lapack.dgbtrf(S[k], kl, kl)
-        acc, info2 = lapack.dgbtrs(lu, kl, kl, rhs, piv)
+        acc, info2 = lapack.dgbtrs(lu, kl, kl, F[k] - Q[k] @ X[k], piv)
         if info or info2:
             raise SolverError(f'grid step {k}: the Newmark matrix is singular (LAPACK info '
                               f'{info or info2})')
-        u = u_p + ca[k] * acc
-        v = v_p + ga * hk * acc
-        X[k + 1, :n], X[k + 1, n:2 * n], X[k + 1, 2 * n:] = u, v, acc
+        x3 = L[k] @ x3 + ell[k] * acc
+        X[k + 1] = x3.ravel()
     return X
+
+
+def grid_maps(gm, scheme, i, w, a, t):
+    """Affine maps x[k+1] = A[k] x[k] + b[k] of the steps between grid points, x = (u, v, a).
+
+    i (K+1,): grid indices; w, a (K+1,): crank speed [rad/s] and acceleration [rad/s^2] there;
+    t (K+1,): their instants [s], increasing.  Returns A (K, 3n, 3n), b (K, 3n): the maps of
+    ``newmark.step_maps`` (its algebra, module docstring), with the grid's matrices and a banded
+    LU per step.
+    """
+    M, C, K, f = gm.matrices(i, w, a)
+    n, kl = gm.n, gm.bandwidth
+    am, af, be, ga = scheme.alpha_m, scheme.alpha_f, scheme.beta, scheme.gamma
+    h = np.diff(np.asarray(t, float))
+    hh = h[:, None, None]
+    M0, C0, K0, f0, M1, C1, K1, f1 = M[:-1], C[:-1], K[:-1], f[:-1], M[1:], C[1:], K[1:], f[1:]
+    S = gm.band((1 - am) * M1 + (1 - af) * (ga * hh * C1 + be * hh * hh * K1))
+    R = np.concatenate([-(af * K0 + (1 - af) * K1),
+                        -(af * C0 + (1 - af) * (C1 + hh * K1)),
+                        -(am * M0 + (1 - af) * (hh * (1 - ga) * C1 + hh * hh * (0.5 - be) * K1)),
+                        (af * f0 + (1 - af) * f1)[..., None]], axis=-1)
+    sol = np.empty_like(R)
+    for k in range(h.size):
+        lu, piv, info = lapack.dgbtrf(S[k], kl, kl)
+        sol[k], info2 = lapack.dgbtrs(lu, kl, kl, R[k], piv)
+        if info or info2:
+            raise SolverError(f'grid step {k}: the Newmark matrix is singular (LAPACK info '
+                              f'{info or info2})')
+    G, g = sol[..., :3 * n], sol[..., 3 * n]
+    A = np.empty((h.size, 3 * n, 3 * n))
+    A[:, :n] = be * hh * hh * G
+    A[:, n:2 * n] = ga * hh * G
+    A[:, 2 * n:] = G
+    d = np.arange(n)
+    A[:, d, d] += 1.0
+    A[:, d, n + d] += h[:, None]
+    A[:, d, 2 * n + d] += (h * h * (0.5 - be))[:, None]
+    A[:, n + d, n + d] += 1.0
+    A[:, n + d, 2 * n + d] += (h * (1 - ga))[:, None]
+    b = np.concatenate([be * h[:, None] ** 2 * g, ga * h[:, None] * g, g], axis=-1)
+    return A, b
+
+
+class GaugeMap:
+    """``outputs.gauge_readings`` as one matrix product: it is linear in the local element DOFs
+    q (T, n_el, 6), so it is evaluated once on the unit basis (checked on a random q at
+    construction).  Calling it returns the same {link: {quantity: (T,)}} mapping."""
+
+    def __init__(self, model):
+        n = model.n_el * 6
+        basis = gauge_readings(model, np.eye(n).reshape(n, model.n_el, 6))
+        self.keys = [(link, qty) for link, g in basis.items() for qty in g]
+        self.G = np.column_stack([basis[link][qty] for link, qty in self.keys])
+        q = np.random.default_rng(0).standard_normal((3, model.n_el, 6))
+        ref = gauge_readings(model, q)
+        got = self(q)
+        for link, qty in self.keys:
+            err = np.max(np.abs(ref[link][qty] - got[link][qty]))
+            if not err <= 1e-12 * max(np.max(np.abs(ref[link][qty])), 1e-300):
+                raise SolverError(f'gauge map: {link}.{qty} is not linear in the element DOFs')
+
+    def __call__(self, q):
+        out = np.asarray(q, float).reshape(-1, self.G.shape[0]) @ self.G
+        res = {}
+        for c, (link, qty) in enumerate(self.keys):
+            res.setdefault(link, {})[qty] = out[:, c]
+        return res
 
 
 def _bandwidth(*mats):

@@ -81,8 +81,12 @@ class FlexibleFourBar:
             self.N = self.m @ beam.rotation_dof_projector()
             self.D = _JN6
         self.cD = self.c @ self.D
+        self.element_material = [m.segments[i].material for m in self.meshes for i in m.segment]
         self._number_dofs(ne_c, ne_r)
         self._band_index()
+        from .viscoelastic import ViscoLayout
+        self.visco = ViscoLayout(self, cfg.model.viscoelastic_update)
+        self.state_size = 3 * self.n + self.visco.size
 
     # ----------------------------------------------------------------- numbering
     def _number_dofs(self, ne_c, ne_r):
@@ -202,27 +206,37 @@ class FlexibleFourBar:
         z = np.zeros_like(gx)
         return np.stack([gx, gy, z, gx, gy, z], -1)
 
-    def terms(self, st, F):
-        """Element M, C, K (T, n_el, 6, 6) and loads (T, n_el, 6) at rigid state(s) ``st``,
-        with axial forces F (T, n_el) or (n_el,), in gathered reduced coordinates."""
-        _, w, a = self.link_rates(st)
+    def terms(self, st, F, elements=None, k_scale=None):
+        """Element M, C, K (T, n_e, 6, 6) and loads (T, n_e, 6) at rigid state(s) ``st``, with
+        axial forces F (T, n_el) or (n_el,), in gathered reduced coordinates.
+
+        elements: indices of the elements wanted (default all); k_scale (n_el,): factor on
+        each element's material stiffness k (viscoelastic algorithmic or relaxed modulus / E0).
+        """
+        idx = np.arange(self.n_el) if elements is None else np.asarray(elements)
+        th, w, a = (x[:, idx] for x in self.link_rates(st))
         w4, a4 = w[..., None, None], a[..., None, None]
-        F = np.broadcast_to(np.asarray(F, float), w.shape)
-        Cl = self.c + 2.0 * w4 * self.G
-        Kl = self.k + F[..., None, None] * self.kg1 + a4 * self.G - w4 ** 2 * self.N + w4 * self.cD
-        fl = -np.einsum('eij,tej->tei', self.m, self.rigid_nodal_accelerations(st))
+        F = np.broadcast_to(np.asarray(F, float), (w.shape[0], self.n_el))[:, idx]
+        m, k, G = self.m[idx], self.k[idx], self.G[idx]
+        if k_scale is not None:
+            k = k * np.asarray(k_scale)[..., idx, None, None]
+        Cl = self.c[idx] + 2.0 * w4 * G
+        Kl = k + F[..., None, None] * self.kg1[idx] + a4 * G - w4 ** 2 * self.N[idx] \
+            + w4 * self.cD[idx]
+        fl = -np.einsum('eij,tej->tei', m, self.rigid_nodal_accelerations(st)[:, idx])
         if any(self.cfg.model.gravity):
-            fl = fl + np.einsum('eij,tej->tei', self.m, self.gravity_nodal(st))
-        Bp, Bd, Bdd = self.pin_maps(st)
-        M = np.broadcast_to(self.m, Cl.shape).copy()
-        p = self.pin_el
-        B, BT = Bp[:, p], np.swapaxes(Bp[:, p], -1, -2)
-        mp = self.m[p]
-        M[:, p] = BT @ mp @ B
-        Cp = BT @ (2.0 * mp @ Bd[:, p] + Cl[:, p] @ B)
-        Kp = BT @ (mp @ Bdd[:, p] + Cl[:, p] @ Bd[:, p] + Kl[:, p] @ B)
-        Cl[:, p], Kl[:, p] = Cp, Kp
-        fl[:, p] = np.einsum('teji,tej->tei', B, fl[:, p])
+            fl = fl + np.einsum('eij,tej->tei', m, self.gravity_nodal(st)[:, idx])
+        Bp, Bd, Bdd = (x[:, idx] for x in self.pin_maps(st))
+        M = np.broadcast_to(m, Cl.shape).copy()
+        p = np.flatnonzero(np.isin(idx, self.pin_el))
+        if len(p):
+            B, BT = Bp[:, p], np.swapaxes(Bp[:, p], -1, -2)
+            mp = m[p]
+            M[:, p] = BT @ mp @ B
+            Cp = BT @ (2.0 * mp @ Bd[:, p] + Cl[:, p] @ B)
+            Kp = BT @ (mp @ Bdd[:, p] + Cl[:, p] @ Bd[:, p] + Kl[:, p] @ B)
+            Cl[:, p], Kl[:, p] = Cp, Kp
+            fl[:, p] = np.einsum('teji,tej->tei', B, fl[:, p])
         return Terms(M, Cl, Kl, fl, Bp, Bd, st)
 
     def local_displacements(self, u, Bp):

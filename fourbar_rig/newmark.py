@@ -68,36 +68,69 @@ def axial_forces_for(model, st, mode):
                       f"'quasistatic' or 'none' (use Integrator)")
 
 
+def _slice_state(st, sl):
+    return type(st)(*(np.atleast_1d(getattr(st, f))[sl] for f in st.__dataclass_fields__))
+
+
 def step_maps(model, t, crank, scheme, axial_force='quasistatic'):
     """Affine maps of the steps t[k] -> t[k+1] for a prescribed crank motion.
 
     t: (K+1,) instants [s]; crank: callable t -> (theta2, omega2, alpha2), vectorised.
-    Returns A (K, 3n, 3n), b (K, 3n) with x[k+1] = A[k] x[k] + b[k], x = (u, v, a), and the
-    matrices at every instant (M, C, K, f) for initial conditions and outputs.
+    Returns A (K, N, N), b (K, N) with x[k+1] = A[k] x[k] + b[k], x = (u, v, a[, h]) of size
+    N = model.state_size (h: viscoelastic internal variables, see viscoelastic.py), and the
+    matrices at every instant (M, C, K, f, F) for initial conditions and outputs.
     """
     t = np.asarray(t, float)
     st = model.rigid(*crank(t))
     F = axial_forces_for(model, st, mode=axial_force)
-    M, C, K, f, _ = _dense_terms(model, st, F)
+    vl = model.visco
     n = model.n
     am, af, be, ga = scheme.alpha_m, scheme.alpha_f, scheme.beta, scheme.gamma
-    dt = np.diff(t)[:, None, None]
+    dts = np.diff(t)
+    dt = dts[:, None, None]
+    if vl.active:
+        decay, gain = vl.factors(dts)
+        terms = model.terms(st, F, k_scale=vl.k_scales())
+        M, C, K = model.dense(terms.M), model.dense(terms.C), model.dense(terms.K)
+        f = model.scatter(terms.f)
+        K1 = model.dense(model.terms(_slice_state(st, slice(1, None)), F[1:],
+                                     k_scale=vl.k_scales(gain)).K)
+        Q, H, W = vl.Q(terms.Bp), vl.H(terms.Bp), vl.W(gain)
+        Dd = vl.decay_diag(decay)
+    else:
+        M, C, K, f, terms = _dense_terms(model, st, F)
+        K1 = K[1:]
     M0, C0, K0, f0 = M[:-1], C[:-1], K[:-1], f[:-1]
-    M1, C1, K1, f1 = M[1:], C[1:], K[1:], f[1:]
+    M1, C1, f1 = M[1:], C[1:], f[1:]
     S = (1 - am) * M1 + (1 - af) * (ga * dt * C1 + be * dt * dt * K1)
     Ru = -(af * K0 + (1 - af) * K1)
     Rv = -(af * C0 + (1 - af) * (C1 + dt * K1))
     Ra = -(am * M0 + (1 - af) * (dt * (1 - ga) * C1 + dt * dt * (0.5 - be) * K1))
     rf = af * f0 + (1 - af) * f1
-    sol = np.linalg.solve(S, np.concatenate([Ru, Rv, Ra, rf[..., None]], axis=-1))
-    G, g = sol[..., :3 * n], sol[..., 3 * n]
+    cols = [Ru, Rv, Ra]
+    if vl.active:
+        WQ0, WQ1 = W @ Q[:-1], W @ Q[1:]
+        Ru += (1 - af) * H[1:] @ WQ0
+        cols = [Ru, Rv, Ra, -(af * H[:-1] + (1 - af) * H[1:] * Dd[:, None, :])]
+    N = model.state_size
+    sol = np.linalg.solve(S, np.concatenate(cols + [rf[..., None]], axis=-1))
+    G, g = sol[..., :N], sol[..., N]
     I = np.broadcast_to(np.eye(n), M0.shape)
     Z = np.zeros_like(M0)
-    Pu = np.concatenate([I, dt * I, dt * dt * (0.5 - be) * I], axis=-1)
-    Pv = np.concatenate([Z, I, dt * (1 - ga) * I], axis=-1)
-    A = np.concatenate([Pu + be * dt * dt * G, Pv + ga * dt * G, G], axis=-2)
-    b = np.concatenate([be * dt[..., 0] ** 2 * g, ga * dt[..., 0] * g, g], axis=-1)
-    return A, b, (M, C, K, f)
+    Zh = np.zeros(M0.shape[:1] + (n, N - 3 * n))
+    Pu = np.concatenate([I, dt * I, dt * dt * (0.5 - be) * I, Zh], axis=-1)
+    Pv = np.concatenate([Z, I, dt * (1 - ga) * I, Zh], axis=-1)
+    U1 = Pu + be * dt * dt * G
+    rows = [U1, Pv + ga * dt * G, G]
+    b = [be * dts[:, None] ** 2 * g, ga * dts[:, None] * g, g]
+    if vl.active:
+        Hrow = WQ1 @ U1
+        Hrow[..., :n] -= WQ0
+        Hrow[..., 3 * n:] += Dd[:, :, None] * np.eye(vl.size)
+        rows.append(Hrow)
+        b.append(np.einsum('kij,kj->ki', WQ1, be * dts[:, None] ** 2 * g))
+    A = np.concatenate(rows, axis=-2)
+    return A, np.concatenate(b, axis=-1), (M, C, K, f, F)
 
 
 def consistent_acceleration(M, C, K, f, u, v):
@@ -137,6 +170,9 @@ class Integrator:
         self.scheme = scheme or Scheme.from_config(model.cfg.integration)
         self.axial = axial_force or model.cfg.model.axial_force
         self.iterations = 0
+        if model.visco.active:
+            raise SolverError('the step-by-step Integrator has no viscoelastic internal '
+                              "variables; use axial_force 'quasistatic' or 'none' (step maps)")
 
     def _F(self, st, u):
         md = self.model

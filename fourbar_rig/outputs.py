@@ -21,9 +21,17 @@ import numpy as np
 from .beam import shape_functions
 
 
-def gauge_readings(model, q_local):
-    """Gauge quantities of each link from local element DOFs (T, n_el, 6)."""
+def gauge_readings(model, q_local, hist=None):
+    """Gauge quantities of each link from local element DOFs (T, n_el, 6).
+
+    hist: (T, n_el, 6) viscoelastic internal nodal forces (zero for elastic elements); the
+    moment of a viscoelastic gauge element is then (E_inf/E0) EI w'' plus the internal
+    variables' end moments interpolated linearly to the gauge (-h[2] at node 1, h[5] at node 2).
+    """
     out, offset = {}, 0
+    scale = np.ones(model.n_el)
+    if hist is not None and model.visco.active:
+        scale[model.visco.elements] = model.visco.E_inf / model.visco.E0
     for mesh in model.meshes:
         k = offset + mesh.gauge_element
         _, Nw, _, ddNw = shape_functions(np.array([mesh.gauge_xi]), mesh.L[mesh.gauge_element])
@@ -35,28 +43,40 @@ def gauge_readings(model, q_local):
         w_B = q_local[:, offset + mesh.n_elements - 1, 4]
         out[mesh.name] = {'w': w, 'w_rel': w - mesh.gauge_x / mesh.length * w_B,
                           'strain': eps_axial - 0.5 * h * kappa,
-                          'moment': mesh.EI[mesh.gauge_element] * kappa}
+                          'moment': mesh.EI[mesh.gauge_element] * kappa * scale[k]}
+        if hist is not None and scale[k] != 1.0:
+            xi = mesh.gauge_xi
+            out[mesh.name]['moment'] = out[mesh.name]['moment'] + (
+                -(1 - xi) * hist[:, k, 2] + xi * hist[:, k, 5])
         offset += mesh.n_elements
     return out
 
 
-def compute_outputs(model, st, U, V, A, crank_inertia=0.0):
-    """Gauge readings, axial forces (T, n_el) and crank torque (T,) of a solution history."""
-    F0 = np.zeros(model.n_el)
-    terms = model.terms(st, F0)
-    q = model.local_displacements(U, terms.Bp)
-    gauges = gauge_readings(model, q)
+def compute_outputs(model, st, U, V, A, F, crank_inertia=0.0, H=None):
+    """Gauge readings, axial forces (T, n_el) and crank torque (T,) of a solution history.
+
+    U, V, A: (T, n) elastic displacements, velocities, accelerations; F: (T, n_el) the axial
+    forces the geometric stiffness used; H: (T, n_h) viscoelastic internal variables.
+    """
+    Bp = model.pin_maps(st)[0]
+    q = model.local_displacements(U, Bp)
+    vl = model.visco
+    hist, k_scale = None, None
+    if vl.active and H is not None and H.shape[1]:
+        hist = np.zeros(q.shape)
+        hist[:, vl.elements] = vl.element_history(H)
+        k_scale = vl.k_scales()
+    gauges = gauge_readings(model, q, hist)
     axial = model.axial_forces(q)
-    # first coupler element: gathered = local (it is not a pin element)
-    up = lambda X: np.concatenate([X, np.zeros((X.shape[0], 1))], axis=1)[:, model.dof[0]]
-    ue, ve, ae = up(U), up(V), up(A)
-    # use the same geometric stiffness the dynamics used for the reaction
-    from .newmark import axial_forces_for
-    mode = model.cfg.model.axial_force
-    Fg = axial if mode in ('lagged', 'iterated') else axial_forces_for(model, st, mode)
-    Kg = terms.K[:, 0] + Fg[:, 0, None, None] * model.kg1[0]
-    R = (np.einsum('tij,tj->ti', terms.M[:, 0], ae) + np.einsum('tij,tj->ti', terms.C[:, 0], ve)
-         + np.einsum('tij,tj->ti', Kg, ue) - terms.f[:, 0])
+    if hist is not None:
+        axial = axial * k_scale + hist[..., 3]
+    # the first coupler element's equation of motion, its A-translation rows: R_A
+    t0 = model.terms(st, F, elements=[0], k_scale=k_scale)
+    pad = lambda X: np.concatenate([X, np.zeros((X.shape[0], 1))], axis=1)[:, model.dof[0]]
+    R = (np.einsum('tij,tj->ti', t0.M[:, 0], pad(A)) + np.einsum('tij,tj->ti', t0.C[:, 0], pad(V))
+         + np.einsum('tij,tj->ti', t0.K[:, 0], pad(U)) - t0.f[:, 0])
+    if hist is not None:
+        R = R + hist[:, 0]
     c3, s3 = np.cos(st.theta3), np.sin(st.theta3)
     Rx, Ry = c3 * R[:, 0] - s3 * R[:, 1], s3 * R[:, 0] + c3 * R[:, 1]
     a = model.kin.crank

@@ -30,7 +30,7 @@ __all__ = ['RigStream', 'Block']
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from fractions import Fraction
 
 import numpy as np
@@ -38,15 +38,17 @@ import numpy as np
 from .config import parse_config
 from .crank_drive import CrankDrive
 from .errors import ConfigError
-from .grid_model import GridModel, grid_steps
+from .grid_model import GaugeMap, GridModel, grid_maps, grid_steps
+from .kinematics import LinkageState
 from .linkage_fe import FlexibleFourBar
 from .newmark import consistent_acceleration
-from .outputs import compute_outputs, gauge_readings
+from .outputs import compute_outputs
 from .sensors import SignalChain, TriggerPickup
 from .simulation import Simulation
 
 LINKS = ('coupler', 'rocker')
 _NS = 10 ** 9
+_CACHED_SPEEDS = 3      # one-revolution step maps kept (33 MB each on the thesis mesh)
 
 
 @dataclass
@@ -116,7 +118,9 @@ class RigStream:
         self.model, self.scheme = self.sim.model, self.sim.scheme
         self._rev_rpm = self.drive.setpoint + self.drive.error
         A, b, mats, t_rev = self.sim.revolution_maps(self._rev_rpm)
-        self._rev = (A, b) if self.drive.constant_speed else None
+        self._cache = {}
+        if self.drive.constant_speed:     # Simulation's own maps serve the start speed
+            self._cache[self._rev_rpm] = (A, b, np.ones(A.shape[0], bool))
         self.steps_per_revolution = N = A.shape[0]
         self._dpsi = 2.0 * math.pi / N
         w0 = self._rev_rpm * math.pi / 30.0
@@ -133,12 +137,12 @@ class RigStream:
         self._j, self._tj, self._x = 0, 0.0, x
         self._k_next, self._t_prev = 0, -math.inf
         self._pickup = self._chain = None
-        self._gauge_model = self.model
+        self._gauges, self._gauge_offset = GaugeMap(self.model), None
         if inst is not None:
             self._pickup = TriggerPickup(inst)
             self._chain = SignalChain(inst, LINKS, fs)
             if inst.gauge.position_offset_m:
-                self._gauge_model = _offset_gauge_model(cfg, inst.gauge.position_offset_m)
+                self._gauge_offset = GaugeMap(_offset_gauge_model(cfg, inst.gauge.position_offset_m))
 
     # ------------------------------------------------------------------ control
     @property
@@ -174,7 +178,11 @@ class RigStream:
     # ------------------------------------------------------------------ stepping
     def advance(self, t_end_s):
         """Every sample with start + k / rate in (t_prev, t_end_s] [s, absolute]."""
-        rel = float(t_end_s) - self.start_time_ns / _NS
+        return self.advance_rel(float(t_end_s) - self.start_time_ns / _NS)
+
+    def advance_rel(self, rel):
+        """Every sample with k / rate in (t_prev, rel] [s since the start]."""
+        rel = float(rel)
         if rel < self.time_s:
             rel = self.time_s
         fs = self.sample_rate_hz
@@ -199,18 +207,25 @@ class RigStream:
         return block
 
     def _integrate(self, jj, tj):
-        N, n = self.steps_per_revolution, self.model.n
-        i = jj % N
-        X = np.empty((jj.size, 3 * n))
+        """States at grid points jj (times tj), from the kept state at jj[0]."""
+        i = jj % self.steps_per_revolution
+        rpm = self._step_rpm(tj)
+        cached = np.zeros(i.size - 1, bool)
+        for r in np.unique(rpm[np.isfinite(rpm)]):
+            A, b, have = self._cache_for(float(r))
+            need = (rpm == r) & ~have[i[:-1]]
+            for s, e in _runs(need):
+                _, w, a = self.drive.crank_from_psi(jj[s:e + 1] * self._dpsi, tj[s:e + 1])
+                A[i[s:e]], b[i[s:e]] = grid_maps(self.grid, self.scheme, i[s:e + 1], w, a,
+                                                 tj[s:e + 1])
+                have[i[s:e]] = True
+            cached |= rpm == r
+        X = np.empty((jj.size, 3 * self.model.n))
         X[0] = self._x
-        periodic = self._periodic_steps(tj)
-        s = 0
-        while s < jj.size - 1:
-            e = s + 1
-            while e < jj.size - 1 and periodic[e] == periodic[s]:
-                e += 1
-            if periodic[s]:
-                A, b = self._rev
+        kind = np.where(cached, rpm, -1.0)          # the cached speed, or -1: step directly
+        for s, e in _equal_runs(kind):
+            if kind[s] >= 0:
+                A, b, _ = self._cache[float(kind[s])]
                 x = X[s]
                 for k in range(s, e):
                     x = A[i[k]] @ x + b[i[k]]
@@ -219,17 +234,31 @@ class RigStream:
                 _, w, a = self.drive.crank_from_psi(jj[s:e + 1] * self._dpsi, tj[s:e + 1])
                 X[s:e + 1] = grid_steps(self.grid, self.scheme, i[s:e + 1], w, a, tj[s:e + 1],
                                         X[s])
-            s = e
         return X
 
-    def _periodic_steps(self, tj):
-        """Per step: does the crank turn at the revolution maps' speed at both ends?"""
-        if self._rev is None:
-            return np.zeros(tj.size - 1, bool)
+    def _step_rpm(self, tj):
+        """Per step: the constant mean speed [rpm] if both ends lie where it is constant (no
+        ramp, no drift: the step maps then repeat every revolution), else NaN."""
         d = self.drive
+        if d.drift != 0.0:
+            return np.full(tj.size - 1, np.nan)
         seg = np.clip(np.searchsorted(d._t, tj, side='right') - 1, 0, None)
-        ok = (np.asarray(d._slope) == 0.0) & (np.asarray(d._nset) + d.error == self._rev_rpm)
-        return ok[seg[:-1]] & ok[seg[1:]] & (seg[1:] - seg[:-1] <= 1)
+        flat = np.asarray(d._slope) == 0.0
+        mean = np.where(flat, np.asarray(d._nset) + d.error, np.nan)
+        m0, m1 = mean[seg[:-1]], mean[seg[1:]]
+        return np.where((m0 == m1) & (seg[1:] - seg[:-1] <= 1), m0, np.nan)
+
+    def _cache_for(self, rpm):
+        """(A, b, have) step maps of one revolution at mean speed ``rpm``, filled as needed."""
+        if rpm not in self._cache:
+            old = [k for k in self._cache if k != self._rev_rpm]
+            while old and len(self._cache) >= _CACHED_SPEEDS:
+                del self._cache[old.pop(0)]
+            N, m = self.steps_per_revolution, 3 * self.model.n
+            self._cache[rpm] = (np.empty((N, m, m)), np.empty((N, m)), np.zeros(N, bool))
+        else:
+            self._cache[rpm] = self._cache.pop(rpm)        # most recently used last
+        return self._cache[rpm]
 
     def _sample(self, ks, ts, jj, tj, X):
         n, md = self.model.n, self.model
@@ -245,7 +274,7 @@ class RigStream:
         th2 = np.mod(th2, 2.0 * math.pi)
         st = md.rigid(th2, w2, a2)
         q = md.local_displacements(U, md.pin_maps(st)[0]) if ts.size else np.zeros((0, md.n_el, 6))
-        gauges = gauge_readings(md, q)
+        gauges = self._gauges(q)
         torque = np.full(ts.size, np.nan)
         sel = np.flatnonzero(ks % self.torque_every == 0)
         if sel.size:
@@ -253,12 +282,12 @@ class RigStream:
             V = ((6 * tt * tt - 6 * tt) / h[sel] * (x0[sel, :n] - x1[sel, :n])
                  + (3 * tt * tt - 4 * tt + 1) * x0[sel, n:2 * n] + (3 * tt * tt - 2 * tt) * x1[sel, n:2 * n])
             Acc = (1 - tt) * x0[sel, 2 * n:] + tt * x1[sel, 2 * n:]
-            sub = md.rigid(th2[sel], w2[sel], a2[sel])
+            sub = LinkageState(*(getattr(st, f.name)[sel] for f in fields(LinkageState)))
             torque[sel] = compute_outputs(md, sub, U[sel], V, Acc, self.cfg.crank_inertia)[2]
         block = Block(ks, ts, self.stamp_ns(ks), th2, w2, st.theta3, st.omega3, st.theta4,
                       st.omega4, torque, gauges)
         if self._chain is not None:
-            g = gauges if self._gauge_model is md else gauge_readings(self._gauge_model, q)
+            g = gauges if self._gauge_offset is None else self._gauge_offset(q)
             eps = np.column_stack([g[name]['strain'] for name in LINKS]) if ts.size \
                 else np.zeros((0, len(LINKS)))
             block.measured_volts = self._chain.process(ts, eps)
@@ -276,6 +305,22 @@ class RigStream:
             measured = ideal
         block.trigger_t, block.trigger_ideal_t = measured, ideal
         block.trigger_stamp_ns, block.trigger_revolution = self._stamp_of_time(measured), rev
+
+
+def _equal_runs(values):
+    """(start, end) of each run of equal values (end exclusive)."""
+    v = np.asarray(values)
+    if v.size == 0:
+        return []
+    edges = np.concatenate([[0], np.flatnonzero(v[1:] != v[:-1]) + 1, [v.size]])
+    return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+
+
+def _runs(mask):
+    """(start, end) of each run of True in a boolean array (end exclusive)."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 def _offset_gauge_model(cfg, offset_m):

@@ -19,7 +19,8 @@ import numpy as np
 
 from .errors import ConfigError, SolverError
 from .linkage_fe import FlexibleFourBar
-from .newmark import Integrator, Scheme, consistent_acceleration, propagate, step_maps
+from .newmark import (Integrator, Scheme, axial_forces_for, consistent_acceleration,
+                      propagate, step_maps)
 from .outputs import compute_outputs
 
 
@@ -134,12 +135,28 @@ class Simulation:
             t = np.linspace(0.0, period, steps + 1)
             A, b, mats = step_maps(self.model, t, self.constant_speed(w), self.scheme,
                                    self._linear_axial())
-            self._maps = {key: (A, b, mats, t)}
+            self._maps = {k: v for k, v in self._maps.items() if k == ('F', key)}
+            self._maps[key] = (A, b, mats, t)
+        return self._maps[key]
+
+    def revolution_axial_forces(self, rpm):
+        """Geometric-stiffness axial forces [N] of the linear model over one revolution,
+        (steps + 1, n_el), cached per speed."""
+        key = ('F', float(rpm))
+        if key not in self._maps:
+            if self._fits(rpm):
+                F = self.revolution_maps(rpm)[2][4]
+            else:
+                w, period, steps = self._grid(rpm)
+                t = np.linspace(0.0, period, steps + 1)
+                F = axial_forces_for(self.model, self.model.rigid(*self.constant_speed(w)(t)),
+                                     self._linear_axial())
+            self._maps[key] = F
         return self._maps[key]
 
     def _fits(self, rpm):
         steps = self._grid(rpm)[2]
-        return steps * (3 * self.model.n) ** 2 * 8 <= self.MAP_MEMORY_LIMIT
+        return steps * self.model.state_size ** 2 * 8 <= self.MAP_MEMORY_LIMIT
 
     def map_blocks(self, rpm, block=None):
         """Yield (A, b) step maps of one revolution in blocks (all at once if they fit)."""
@@ -149,7 +166,7 @@ class Simulation:
             return
         w, period, steps = self._grid(rpm)
         t = np.linspace(0.0, period, steps + 1)
-        block = block or max(1, int(self.MAP_MEMORY_LIMIT / 4 / ((3 * self.model.n) ** 2 * 8)))
+        block = block or max(1, int(self.MAP_MEMORY_LIMIT / 4 / (self.model.state_size ** 2 * 8)))
         for k in range(0, steps, block):
             A, b, _ = step_maps(self.model, t[k:k + block + 1], self.constant_speed(w),
                                 self.scheme, self._linear_axial())
@@ -158,12 +175,12 @@ class Simulation:
     def _initial_state(self, rpm):
         w = rpm * 2 * math.pi / 60
         st = self.model.rigid(*self.constant_speed(w)(np.zeros(1)))
-        from .newmark import _dense_terms, axial_forces_for
+        from .newmark import _dense_terms
         M, C, K, f, _ = _dense_terms(self.model, st, axial_forces_for(
             self.model, st, self._linear_axial()))
         n = self.model.n
-        x = np.zeros(3 * n)
-        x[2 * n:] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
+        x = np.zeros(self.model.state_size)
+        x[2 * n:3 * n] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
         return x
 
     def _linear_axial(self):
@@ -210,8 +227,8 @@ class Simulation:
         rpm = rpm or self.cfg.rpm
         _, period, N = self._grid(rpm)
         t_rev = np.linspace(0.0, period, N + 1)
-        Phi = np.eye(3 * self.model.n)
-        c = np.zeros(3 * self.model.n)
+        Phi = np.eye(self.model.state_size)
+        c = np.zeros(self.model.state_size)
         for A, b in self.map_blocks(rpm):
             for k in range(A.shape[0]):
                 Phi = A[k] @ Phi
@@ -255,10 +272,15 @@ class Simulation:
         w = rpm * 2 * math.pi / 60
         crank = self.constant_speed(w)
         th2, w2, a2 = crank(t)
-        U, V, Acc = X[:, :n], X[:, n:2 * n], X[:, 2 * n:]
+        U, V, Acc, Hv = X[:, :n], X[:, n:2 * n], X[:, 2 * n:3 * n], X[:, 3 * n:]
         st = self.model.rigid(th2, w2, a2)
-        gauges, axial, torque = compute_outputs(self.model, st, U, V, Acc,
-                                                self.cfg.crank_inertia)
+        if self.cfg.model.axial_force in ('lagged', 'iterated'):
+            F = self.model.axial_forces(self.model.local_displacements(
+                U, self.model.pin_maps(st)[0]))
+        else:
+            F = self.revolution_axial_forces(rpm)[np.arange(len(t)) % steps]
+        gauges, axial, torque = compute_outputs(self.model, st, U, V, Acc, F,
+                                                self.cfg.crank_inertia, Hv)
         res = SimulationResult(t, th2, w2, st.theta3, st.omega3, st.theta4, st.omega4, gauges,
                                axial, torque, U, rpm, steps)
         res._X = X

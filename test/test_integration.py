@@ -28,7 +28,7 @@ def mode_one(model, angle=0.7):
 
 def run(model, scheme, u0, dt, steps, angle=0.7):
     t = np.arange(steps + 1) * dt
-    A, b, (M, C, K, f) = step_maps(model, t, frozen_crank(angle), scheme, 'none')
+    A, b, (M, C, K, f, _) = step_maps(model, t, frozen_crank(angle), scheme, 'none')
     n = model.n
     x0 = np.concatenate([u0, np.zeros(n), np.linalg.solve(M[0], -K[0] @ u0)])
     return propagate(A, b, x0), M[0], K[0]
@@ -107,7 +107,7 @@ def test_step_maps_equal_step_by_step_integration():
     dt = np.radians(1) / w
     t = np.arange(121) * dt
     sch = Scheme.from_config(cfg.integration)
-    A, b, (M, C, K, f) = step_maps(md, t, crank, sch, 'quasistatic')
+    A, b, (M, C, K, f, _) = step_maps(md, t, crank, sch, 'quasistatic')
     it = Integrator(md, crank, sch, 'quasistatic')
     s = it.initial(0.0)
     X = propagate(A, b, np.concatenate([s.u, s.v, s.a]))

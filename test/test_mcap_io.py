@@ -22,7 +22,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from fourbar_rig import bag_writer
+from fourbar_rig import bag_sink
 from fourbar_rig.cdr_peek import StampGapCounter, float64_array_item, header_stamp_ns
 from fourbar_rig.errors import BagError
 from fourbar_rig.mcap_io import (DEFAULT_QOS, BagWriter, bag_info, export_csv,
@@ -318,7 +318,7 @@ def chunks_before(path, cut):
 
 
 @pytest.mark.parametrize('where', ['mid_chunk', 'after_chunk', 'mid_index', 'header_only',
-                                   'mid_header'])
+                                   'mid_header', 'mid_magic', 'empty'])
 def test_recover_keeps_everything_up_to_the_last_complete_chunk(tmp_path, where):
     src = tmp_path / 'src'
     write_bag(src, n=500, chunk_size=6000)
@@ -330,7 +330,7 @@ def test_recover_keeps_everything_up_to_the_last_complete_chunk(tmp_path, where)
            'after_chunk': c.chunk_start_offset + c.chunk_length,
            'mid_index': c.chunk_start_offset + c.chunk_length + 5,
            'header_only': cis[0].chunk_start_offset,
-           'mid_header': 12}[where]
+           'mid_header': 12, 'mid_magic': 5, 'empty': 0}[where]
     bag = tmp_path / 'killed'
     bag.mkdir()
     with open(src / 'src_0.mcap', 'rb') as f:
@@ -403,7 +403,7 @@ def test_export_csv_columns_are_field_names(tmp_path):
 
 def test_full_disk_stops_cleanly_keeping_what_was_written(tmp_path, monkeypatch):
     budget = {'left': 60_000}
-    real_init = bag_writer._Sink.__init__
+    real_init = bag_sink.FileSink.__init__
 
     class FullDisk:
         def __init__(self, f):
@@ -422,7 +422,7 @@ def test_full_disk_stops_cleanly_keeping_what_was_written(tmp_path, monkeypatch)
         real_init(self, path)
         self._f = FullDisk(self._f)
 
-    monkeypatch.setattr(bag_writer._Sink, '__init__', init)
+    monkeypatch.setattr(bag_sink.FileSink, '__init__', init)
     bag = tmp_path / 'full'
     sent = []
     with pytest.raises(BagError, match='disk is full'):

@@ -236,7 +236,7 @@ def test_subprocess_records_late_topics_every_message_and_finishes_on_sigint(con
 def test_signal_mid_run_leaves_a_finished_bag(context, tmp_path, sig):
     bag = tmp_path / 'mid'
     pub = RigPublisher(context)
-    proc = start_recorder(bag, 'compression:=lz4', 'max_bag_size:=100000')
+    proc = start_recorder(bag, 'compression:=lz4', 'chunk_size:=16384', 'max_bag_size:=20000')
     try:
         assert pub.wait_for_recorder(), 'recorder never subscribed'
         pub.start()

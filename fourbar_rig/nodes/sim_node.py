@@ -1,0 +1,314 @@
+"""``sim_node``: the virtual rig on the ROS 2 graph.
+
+A timer ticks every ``block_period_s``; each tick advances :class:`fourbar_rig.realtime.RigStream`
+to the present (wall time since the start x ``real_time_factor``) and publishes every sample that
+fell due, each stamped with its own simulated instant start + k / sample_rate_hz (start = the
+node clock when streaming begins), never with the time it is sent.
+
+Topics (SI units; per-sample messages carry the sample's stamp in the header):
+
+==========================  ==========================  ===========================================
+topic                       type                        content
+==========================  ==========================  ===========================================
+<prefix>/gauges             sensor_msgs/JointState      one a sample: name [coupler, rocker],
+                                                        position = surface strain at the gauge [1]
+<prefix>/ideal              sensor_msgs/JointState      one a sample: name [coupler_strain,
+                                                        rocker_strain, coupler_w, rocker_w,
+                                                        coupler_w_rel, rocker_w_rel], position
+                                                        [1, 1, m, m, m, m] (the ideal model)
+<prefix>/gauges_measured    sensor_msgs/JointState      with instrumentation only, one a sample:
+                                                        name [coupler_volts, rocker_volts,
+                                                        coupler_strain, rocker_strain], position
+                                                        [V, V, 1, 1] (strain = volts / V-per-strain)
+<prefix>/joint_states       sensor_msgs/JointState      every D-th sample: [crank, coupler, rocker]
+                                                        link angles [rad] and rates [rad/s], effort
+                                                        [crank drive torque N m, 0, 0]
+<prefix>/trigger            sensor_msgs/TimeReference   one a revolution: header.stamp = pulse as
+                                                        the pickup reports it, time_ref = true
+                                                        crank-zero instant, source crank_zero_index
+<prefix>/rig_config         std_msgs/String             YAML (sim_params.run_record), latched
+<prefix>/status             std_msgs/String             JSON once a second: achieved RTF, overruns,
+                                                        lateness, sim time, set-point
+/clock                      rosgraph_msgs/Clock         with publish_clock: sim time each tick
+==========================  ==========================  ===========================================
+
+QoS: every topic reliable, keep-last; per-sample topics depth = one second of samples (a slow
+subscriber may stall that long without losing data; keep-all would block the publisher);
+rig_config transient-local depth 1 (a late recorder still gets it).  Parameters:
+:data:`fourbar_rig.sim_params.SIM_DEFAULTS`; only ``rpm`` may change while running.  An unknown
+``-p`` name, a bad value or a bad configuration is one error line and exit code 2.
+"""
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+import rclpy.logging
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, TimeReference
+from std_msgs.msg import String
+
+from fourbar_rig.config import load_config
+from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.realtime import LINKS, RigStream
+from fourbar_rig.sim_params import (RUNTIME_PARAMETERS, SIM_DEFAULTS, SIM_UNITS,
+                                    joint_state_decimation, run_record, topic_names,
+                                    validate_rpm, validate_sim_params)
+
+__all__ = ['SimNode', 'main']
+
+_NS = 1_000_000_000
+STATUS_PERIOD_S = 1.0
+IDEAL_NAMES = [f'{link}_{q}' for q in ('strain', 'w', 'w_rel') for link in LINKS]
+MEASURED_NAMES = [f'{link}_volts' for link in LINKS] + [f'{link}_strain' for link in LINKS]
+
+
+def _qos(depth, latched=False):
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+def _stamp(header, ns):
+    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), _NS)
+
+
+class SimNode(Node):
+    """Wires rclpy to RigStream; ``done`` completes when ``duration_s`` is reached."""
+
+    def __init__(self, node_name='sim_node', **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.done = Future()
+        try:
+            self._setup()
+        except Exception:
+            super().destroy_node()
+            raise
+
+    # ------------------------------------------------------------------ setup
+    def _read_parameters(self):
+        builtin = set(self._parameters)
+        values = {}
+        for name, default in SIM_DEFAULTS.items():
+            desc = ParameterDescriptor(dynamic_typing=True, description=(
+                f'[{SIM_UNITS[name]}] ' if SIM_UNITS[name] else '') + f'default {default!r}')
+            values[name] = self.declare_parameter(name, default, desc).value
+        overrides = getattr(self, '_parameter_overrides', {})
+        unknown = sorted(set(overrides) - set(SIM_DEFAULTS) - builtin)
+        if unknown:
+            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; known: '
+                              f'{sorted(SIM_DEFAULTS)}')
+        if self.get_parameter('use_sim_time').value:
+            raise ConfigError('use_sim_time = true: the sim node makes the rig\'s time itself '
+                              '(publish_clock:=true gives /clock to the others)')
+        return validate_sim_params(values)
+
+    def _setup(self):
+        self.params = p = self._read_parameters()
+        self.cfg = load_config(p['rig_config'])
+        rpm = p['rpm'] or self.cfg.rpm
+        self.decimation = joint_state_decimation(p['sample_rate_hz'], p['joint_state_rate_hz'])
+        self.stream = RigStream(self.cfg, p['sample_rate_hz'], p['motor_accel_rpm_s'], rpm,
+                                start=p['start'], torque_every=self.decimation)
+        self.topics = topic_names(p['topic_prefix'])
+        depth = math.ceil(p['sample_rate_hz'])
+        pub = self.create_publisher
+        self._pub = {'gauges': pub(JointState, self.topics['gauges'], _qos(depth)),
+                     'joint_states': pub(JointState, self.topics['joint_states'],
+                                         _qos(max(10, math.ceil(p['joint_state_rate_hz'])))),
+                     'trigger': pub(TimeReference, self.topics['trigger'], _qos(100)),
+                     'rig_config': pub(String, self.topics['rig_config'], _qos(1, True)),
+                     'status': pub(String, self.topics['status'], _qos(10))}
+        if p['publish_ideal']:
+            self._pub['ideal'] = pub(JointState, self.topics['ideal'], _qos(depth))
+        if self.cfg.instrumentation is not None:
+            self._pub['gauges_measured'] = pub(JointState, self.topics['gauges_measured'],
+                                               _qos(depth))
+        if p['publish_clock']:
+            self._pub['clock'] = pub(Clock, self.topics['clock'], _qos(10))
+        self._msg = {name: JointState(name=names) for name, names in (
+            ('gauges', list(LINKS)), ('ideal', IDEAL_NAMES), ('gauges_measured', MEASURED_NAMES),
+            ('joint_states', ['crank', 'coupler', 'rocker']))}
+        rtf = p['real_time_factor']
+        self._chunk_s = p['block_period_s']                 # sim seconds a tick at rtf = 0
+        self._max_chunk_s = 4 * p['block_period_s'] * max(rtf, 1.0)
+        self._wall0 = None
+        self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
+                       'longest_tick_s': 0.0, 'cpu_s': 0.0}
+        self._interval = dict(self._stats, wall=time.monotonic(), sim=0.0)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._timer = self.create_timer(p['block_period_s'] if rtf > 0 else 0.0, self._tick)
+        self._status_timer = self.create_timer(STATUS_PERIOD_S, self._report)
+        self.get_logger().info(
+            f'rig {self.cfg.name} ({self.cfg.source}) at {rpm:g} rpm, {p["sample_rate_hz"]:g} '
+            f'Hz, start {p["start"]}, real-time factor {rtf:g}; publishing under '
+            f'{p["topic_prefix"]}')
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params):
+        fixed = [q.name for q in params if q.name in SIM_DEFAULTS and q.name not in RUNTIME_PARAMETERS]
+        if fixed:
+            return SetParametersResult(successful=False, reason=f'{fixed} are fixed while the '
+                                       'node runs; restart it to change them')
+        for q in params:
+            if q.name == 'rpm':
+                try:
+                    rpm = validate_rpm(q.value) or self.cfg.rpm
+                    self.stream.set_rpm(rpm)
+                except FourbarError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                self.get_logger().info(f'motor set-point {rpm:g} rpm (ramp at '
+                                       f'{self.params["motor_accel_rpm_s"]:g} rpm/s)')
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ streaming
+    def _start(self):
+        self._wall0 = time.monotonic()
+        self.stream.start_time_ns = self.get_clock().now().nanoseconds
+        fs = self.params['sample_rate_hz']
+        extra = {'rpm_effective': self.stream.rpm_setpoint,
+                 'start_time_ns': self.stream.start_time_ns,
+                 'steps_per_revolution': self.stream.steps_per_revolution,
+                 'joint_state_decimation': self.decimation,
+                 'joint_state_rate_hz_actual': fs / self.decimation,
+                 'topics': {k: v for k, v in self.topics.items() if k in self._pub}}
+        self._pub['rig_config'].publish(String(data=run_record(self.cfg, self.params, extra)))
+
+    def _tick(self):
+        if self.done.done():
+            return
+        if self._wall0 is None:
+            self._start()
+        w0, c0 = time.monotonic(), time.process_time()
+        p, st = self.params, self.stream
+        rtf = p['real_time_factor']
+        target = (w0 - self._wall0) * rtf if rtf > 0 else st.time_s + self._chunk_s
+        target = min(target, st.time_s + self._max_chunk_s)
+        if p['duration_s'] > 0:
+            target = min(target, p['duration_s'])
+        block = st.advance_rel(target)
+        self._publish(block)
+        w1 = time.monotonic()
+        s = self._stats
+        s['ticks'] += 1
+        s['samples'] += len(block)
+        s['cpu_s'] += time.process_time() - c0
+        s['longest_tick_s'] = max(s['longest_tick_s'], w1 - w0)
+        if rtf > 0 and w1 - w0 > p['block_period_s']:
+            s['overruns'] += 1
+        if rtf > 0 and len(block):
+            s['worst_lateness_s'] = max(s['worst_lateness_s'],
+                                        w1 - (self._wall0 + float(block.t[0]) / rtf))
+        if p['duration_s'] > 0 and st.time_s >= p['duration_s']:
+            self.get_logger().info(f'duration_s = {p["duration_s"]:g} s reached: '
+                                   f'{s["samples"]} samples')
+            self._report()
+            self.done.set_result('duration')
+
+    def _publish(self, block):
+        pub, msg = self._pub, self._msg
+        stamps = [divmod(int(ns), _NS) for ns in block.stamp_ns.tolist()]
+        g = block.gauges
+        rows = {'gauges': np.column_stack([g[link]['strain'] for link in LINKS])}
+        if 'ideal' in pub:
+            rows['ideal'] = np.column_stack([g[link][q] for q in ('strain', 'w', 'w_rel')
+                                             for link in LINKS])
+        if 'gauges_measured' in pub:
+            rows['gauges_measured'] = np.hstack([block.measured_volts, block.measured_strain])
+        for name, values in rows.items():
+            m, publish = msg[name], pub[name].publish
+            t = m.header.stamp
+            for (t.sec, t.nanosec), row in zip(stamps, values.tolist()):
+                m.position = row
+                publish(m)
+        sel = np.flatnonzero(block.k % self.decimation == 0)
+        if sel.size:
+            m, publish = msg['joint_states'], pub['joint_states'].publish
+            pos = np.column_stack([block.crank_angle, block.coupler_angle, block.rocker_angle])
+            vel = np.column_stack([block.crank_speed, block.coupler_speed, block.rocker_speed])
+            for k, p_, v_, tq in zip(sel.tolist(), pos[sel].tolist(), vel[sel].tolist(),
+                                     block.crank_torque[sel].tolist()):
+                m.header.stamp.sec, m.header.stamp.nanosec = stamps[k]
+                m.position, m.velocity, m.effort = p_, v_, [tq, 0.0, 0.0]
+                publish(m)
+        for ns, ideal_t in zip(block.trigger_stamp_ns.tolist(), block.trigger_ideal_t.tolist()):
+            tr = TimeReference(source='crank_zero_index')
+            tr.header.frame_id = 'crank'
+            _stamp(tr.header, ns)
+            ideal_ns = self.stream.start_time_ns + int(round(ideal_t * _NS))
+            tr.time_ref.sec, tr.time_ref.nanosec = divmod(ideal_ns, _NS)
+            pub['trigger'].publish(tr)
+        if 'clock' in pub:
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(
+                self.stream.start_time_ns + int(round(self.stream.time_s * _NS)), _NS)
+            pub['clock'].publish(c)
+
+    # ------------------------------------------------------------------ reporting
+    def status(self):
+        """The numbers of the status topic (dict)."""
+        s, iv = self._stats, self._interval
+        now, sim = time.monotonic(), self.stream.time_s
+        wall = max(now - iv['wall'], 1e-9)
+        out = {'sim_time_s': sim, 'samples': s['samples'], 'ticks': s['ticks'],
+               'real_time_factor_set': self.params['real_time_factor'],
+               'real_time_factor_achieved': (sim - iv['sim']) / wall,
+               'overruns': s['overruns'], 'overruns_interval': s['overruns'] - iv['overruns'],
+               'worst_lateness_s': s['worst_lateness_s'], 'longest_tick_s': s['longest_tick_s'],
+               'cpu_fraction_ticks': (s['cpu_s'] - iv['cpu_s']) / wall,
+               'rpm_setpoint': self.stream.rpm_setpoint,
+               'rpm_mean': float(self.stream.drive.mean_speed(sim))}
+        return out
+
+    def _report(self):
+        if self._wall0 is None:
+            return
+        out = self.status()
+        self._pub['status'].publish(String(data=json.dumps(out)))
+        if out['overruns_interval']:
+            self.get_logger().warning(
+                f'{out["overruns_interval"]} tick(s) overran the {self.params["block_period_s"]:g}'
+                f' s period (longest {out["longest_tick_s"]:.3f} s); worst lateness '
+                f'{out["worst_lateness_s"]:.3f} s, achieved real-time factor '
+                f'{out["real_time_factor_achieved"]:.3f}')
+        self._interval = dict(self._stats, wall=time.monotonic(), sim=self.stream.time_s)
+
+    def destroy_node(self):
+        if getattr(self, '_wall0', None) is not None:
+            s = self._stats
+            self.get_logger().info(f'stopped at sim time {self.stream.time_s:.3f} s: '
+                                   f'{s["samples"]} samples, {s["overruns"]} overruns, worst '
+                                   f'lateness {s["worst_lateness_s"]:.3f} s')
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Entry point (jazzy talker shape); 0 on SIGINT or at duration_s, 2 on bad input."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimNode()
+        rclpy.spin_until_future_complete(node, node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FourbarError as exc:
+        rclpy.logging.get_logger('sim_node').error(str(exc))
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
