@@ -104,6 +104,32 @@ def cmd_modes(args):
     return 0
 
 
+def cmd_composite_study(args):
+    from .study import plot_study, viscoelastic_vs_elastic
+    rows = viscoelastic_vs_elastic(args.presets, args.quantity)
+    k = 1e3 if args.quantity in ('w', 'w_rel') else 1e6
+    unit = 'mm' if args.quantity in ('w', 'w_rel') else 'µε'
+    print(f'{"preset":<20}{"link":<9}{"p-p visco":>11}{"p-p elastic":>13}{"ratio":>8}'
+          f'{"max diff":>10}  [{unit}]')
+    for r in rows:
+        for link, st in r['stats'].items():
+            print(f'{r["preset"]:<20}{link:<9}{st["peak_to_peak_viscoelastic"] * k:>11.4f}'
+                  f'{st["peak_to_peak_elastic"] * k:>13.4f}{st["ratio"]:>8.3f}'
+                  f'{st["max_difference"] * k:>10.4f}')
+    moduli = rows[0]['moduli'] if rows else {}
+    print('effective moduli (tangent of the 0.5 s ramp): '
+          + ', '.join(f'{n} {E / 6894.757293168:.4g} psi' for n, E in moduli.items()))
+    if args.plot:
+        plot_study(rows, args.plot, args.quantity)
+        print(f'plot: {args.plot}')
+    if args.json:
+        with open(args.json, 'w') as fh:
+            json.dump([{k2: v for k2, v in r.items() if k2 in ('preset', 'rpm', 'moduli', 'stats')}
+                       for r in rows], fh, indent=2)
+        print(f'summary: {args.json}')
+    return 0
+
+
 def cmd_presets(args):
     from .config import preset_names, preset_path
     for name in preset_names():
@@ -135,6 +161,15 @@ def build_parser():
     m.add_argument('--unloaded', action='store_true', help='no geometric stiffness')
     m.add_argument('--plot')
     m.set_defaults(func=cmd_modes)
+
+    cs = sub.add_parser('composite-study', help="the thesis' question: viscoelastic against "
+                        'elastic at the effective modulus, at the composite speeds')
+    cs.add_argument('--presets', nargs='+', default=['composite_205rpm', 'composite_255rpm',
+                                                     'composite_280rpm', 'composite_297rpm'])
+    cs.add_argument('--quantity', default='w', choices=['w', 'w_rel', 'strain'])
+    cs.add_argument('--plot')
+    cs.add_argument('--json')
+    cs.set_defaults(func=cmd_composite_study)
 
     pr = sub.add_parser('presets', help='list the shipped rig configurations')
     pr.set_defaults(func=cmd_presets)

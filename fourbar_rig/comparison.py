@@ -11,7 +11,8 @@ the same data give the same scores, because every decision depends on the data a
   triggers missing), 'spurious trigger' if T_k or a neighbour is < min_ratio m (the rule of
   :mod:`fourbar_rig.revolutions`, applied causally).
 * A usable interval is resampled onto the crank-angle grid by ``revolutions.cut_revolutions``
-  once samples cover it. A link whose samples in it are not all finite, or are constant (a
+  once samples cover it; one with a sample spacing over GAP_FACTOR (5) times the median
+  spacing (lost messages) is skipped as 'sample gap'. A link whose samples in it are not all finite, or are constant (a
   channel that stopped), is left out of that link's average, with one warning when it stops
   and one when it resumes.
 * The synchronous average and its spread are running (Welford's update: mean, sum of squared
@@ -42,6 +43,7 @@ from fourbar_rig.revolutions import angle_grid, cut_revolutions
 __all__ = ['Comparison', 'RevolutionScore', 'Problem', 'LINKS']
 
 MAX_WARNINGS = 200        # warning events kept (all are counted)
+GAP_FACTOR = 5.0          # a sample spacing this many times the median is a gap [-]
 
 
 @dataclass(frozen=True)
@@ -250,8 +252,23 @@ class Comparison:
             stream.alive[i] = bool(used[i])
         return trace, used
 
+    def _gap(self, a, b):
+        """Largest sample spacing in [a, b] of any stream if > GAP_FACTOR x its median, else 0."""
+        worst = 0.0
+        for s in self._streams.values():
+            dt = np.diff(s.buffer.window(a, b)[0])
+            if dt.size and dt.max() > GAP_FACTOR * np.median(dt):
+                worst = max(worst, float(dt.max()))
+        return worst
+
     def _revolution(self, k, a, b):
         period = b - a
+        gap = self._gap(a, b)
+        if gap:
+            self._skip(a, b, 'sample gap', 0)
+            self._warn('sample_gap', f'samples missing for {gap:.4f} s in the revolution from '
+                       f't = {a:.4f} s; skipped', a)
+            return None
         trace, used = self._cut(self._streams['measured'], 'measured', a, b)
         ref_rev = None
         if 'reference' in self._streams:

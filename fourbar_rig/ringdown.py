@@ -211,10 +211,12 @@ def ringdown_test(specimen, length, elements=8, tip_load=None, release='instanta
     tip = np.empty(steps + 1)
     tip[0] = u[-2]
     dk, gk = decay[:, None], (gain / E0)[:, None]
-    M4, rK = 4 / dt * M, r_inf * K
+    # Keff du = (4 M/dt + C) v + M a - (E_inf/E0) K u - G^T sum_i decay_i h_i: the step's
+    # operators, each solved once with the Cholesky factor (one matvec each per step)
+    Bv, Ba, Bu, Bh = (cho_solve(cf, X) for X in (4 / dt * M + C, M, r_inf * K, G.T))
     for n in range(steps):
         hd = dk * h
-        du = cho_solve(cf, M4 @ v + M @ acc + C @ v - rK @ u - G.T @ hd.sum(axis=0))
+        du = Bv @ v + Ba @ acc - Bu @ u - Bh @ hd.sum(axis=0)
         acc = 4 / dt ** 2 * du - 4 / dt * v - acc
         v = 2 / dt * du - v
         u = u + du
