@@ -129,7 +129,7 @@ class Comparison:
                             f'{sorted(self._streams)}')
         dropped = self._streams[stream].buffer.append(t_s, values)
         if dropped:
-            self._warn('time_not_increasing', f'{dropped} {stream} sample(s) not later than the '
+            self.warn('time_not_increasing', f'{dropped} {stream} sample(s) not later than the '
                        f'previous one were dropped', float(np.asarray(t_s).ravel()[0]))
 
     def add_triggers(self, times_s):
@@ -141,7 +141,7 @@ class Comparison:
                 continue
             self._trig.append(float(t))
         if dropped:
-            self._warn('trigger_not_increasing', f'{dropped} trigger instant(s) not later than '
+            self.warn('trigger_not_increasing', f'{dropped} trigger instant(s) not later than '
                        f'the previous one (or not finite) were dropped')
         self._flags.discard('triggers_stopped')
 
@@ -165,7 +165,8 @@ class Comparison:
             return float(np.median(iv))
         return 60.0 / self.nominal_rpm if self.nominal_rpm else float('nan')
 
-    def _warn(self, code, message, t_s=float('nan')):
+    def warn(self, code, message, t_s=float("nan")):
+        """Record a Problem (also for callers: e.g. a configuration that does not match)."""
         self.warning_counts[code] = self.warning_counts.get(code, 0) + 1
         self.warnings.append(Problem(code, message, float(t_s)))
 
@@ -209,10 +210,10 @@ class Comparison:
         if len(self.skipped) > 10 * MAX_WARNINGS:
             del self.skipped[:MAX_WARNINGS]
         if reason == 'missing trigger':
-            self._warn('missing_trigger', f'trigger interval {b - a:.4f} s from t = {a:.4f} s is '
+            self.warn('missing_trigger', f'trigger interval {b - a:.4f} s from t = {a:.4f} s is '
                        f'{missing + 1} revolutions long: ~{missing} trigger(s) missing; skipped', a)
         elif reason == 'spurious trigger':
-            self._warn('spurious_trigger', f'trigger interval {b - a:.4f} s from t = {a:.4f} s '
+            self.warn('spurious_trigger', f'trigger interval {b - a:.4f} s from t = {a:.4f} s '
                        f'is (next to) one too short for a revolution; skipped', a)
 
     def _check_stall(self, final):
@@ -226,7 +227,7 @@ class Comparison:
             if last is not None and self._trig[-1] - last > limit:
                 if flag not in self._flags:
                     self._flags.add(flag)
-                    self._warn('samples_stopped', f'{name} samples end at t = {last:.4f} s while '
+                    self.warn('samples_stopped', f'{name} samples end at t = {last:.4f} s while '
                                f'triggers go on to {self._trig[-1]:.4f} s: the channel stopped',
                                last)
             elif last is not None:
@@ -236,7 +237,7 @@ class Comparison:
         if last is not None and last - self._trig[-1] > limit \
                 and 'triggers_stopped' not in self._flags:
             self._flags.add('triggers_stopped')
-            self._warn('triggers_stopped', f'no trigger after t = {self._trig[-1]:.4f} s while '
+            self.warn('triggers_stopped', f'no trigger after t = {self._trig[-1]:.4f} s while '
                        f'samples go on to {last:.4f} s', self._trig[-1])
 
     def _cut(self, stream, name, a, b):
@@ -245,10 +246,10 @@ class Comparison:
         used = np.all(np.isfinite(y), axis=0) & (np.ptp(np.nan_to_num(y), axis=0) > 0.0)
         for i, link in enumerate(LINKS):
             if stream.alive[i] and not used[i]:
-                self._warn('channel_stopped', f'{name} {link} channel is flat or missing from '
+                self.warn('channel_stopped', f'{name} {link} channel is flat or missing from '
                            f't = {a:.4f} s; left out of its average', a)
             elif not stream.alive[i] and used[i]:
-                self._warn('channel_resumed', f'{name} {link} channel is back at t = {a:.4f} s', a)
+                self.warn('channel_resumed', f'{name} {link} channel is back at t = {a:.4f} s', a)
             stream.alive[i] = bool(used[i])
         return trace, used
 
@@ -266,7 +267,7 @@ class Comparison:
         gap = self._gap(a, b)
         if gap:
             self._skip(a, b, 'sample gap', 0)
-            self._warn('sample_gap', f'samples missing for {gap:.4f} s in the revolution from '
+            self.warn('sample_gap', f'samples missing for {gap:.4f} s in the revolution from '
                        f't = {a:.4f} s; skipped', a)
             return None
         trace, used = self._cut(self._streams['measured'], 'measured', a, b)
@@ -306,12 +307,12 @@ class Comparison:
         off = abs(mean_rpm / self.nominal_rpm - 1.0) > self.speed_tolerance
         if off and 'speed' not in self._flags and self._n_periods >= 3:
             self._flags.add('speed')
-            self._warn('speed_mismatch', f'measured speed {mean_rpm:.2f} rpm differs from the '
+            self.warn('speed_mismatch', f'measured speed {mean_rpm:.2f} rpm differs from the '
                        f'configuration\'s {self.nominal_rpm:g} rpm by more than '
                        f'{100 * self.speed_tolerance:g} %', t)
         elif not off and 'speed' in self._flags:
             self._flags.discard('speed')
-            self._warn('speed_recovered', f'measured speed {mean_rpm:.2f} rpm is back within '
+            self.warn('speed_recovered', f'measured speed {mean_rpm:.2f} rpm is back within '
                        f'{100 * self.speed_tolerance:g} % of {self.nominal_rpm:g} rpm', t)
 
     @property
@@ -329,14 +330,14 @@ class Comparison:
         except FourbarError as exc:
             if 'reference' not in self._flags:
                 self._flags.add('reference')
-                self._warn('reference_failed', f'no simulated trace at {rpm:.2f} rpm: {exc}', t)
+                self.warn('reference_failed', f'no simulated trace at {rpm:.2f} rpm: {exc}', t)
             return None
 
     def _metrics(self, measured, reference, link, t):
         try:
             return compare_traces(measured, reference, self.grid, dtw_radius=self.dtw_radius)
         except FourbarError as exc:
-            self._warn('metrics_failed', f'{link}: {exc}', t)
+            self.warn('metrics_failed', f'{link}: {exc}', t)
             return None
 
     # ------------------------------------------------------------------ results

@@ -28,11 +28,12 @@ SIM_DEFAULTS = {
     'block_period_s': 0.05,         # timer period [s]: one block of samples a tick
     'start': 'steady',              # steady (periodic steady state) | rest
     'publish_ideal': True,          # publish <prefix>/ideal (one more message a sample)
+    'wait_for_subscribers': 0,      # start streaming once <prefix>/gauges has this many
 }
 SIM_UNITS = {'rig_config': '', 'rpm': 'rpm', 'motor_accel_rpm_s': 'rpm/s', 'sample_rate_hz': 'Hz',
              'real_time_factor': '1', 'joint_state_rate_hz': 'Hz', 'duration_s': 's',
              'publish_clock': '', 'topic_prefix': '', 'block_period_s': 's', 'start': '',
-             'publish_ideal': ''}
+             'publish_ideal': '', 'wait_for_subscribers': ''}
 RUNTIME_PARAMETERS = ('rpm',)
 MAX_SAMPLE_RATE_HZ = 100_000.0
 _TOPIC = re.compile(r'/([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?')
@@ -65,6 +66,9 @@ def validate_sim_params(params):
     for key in ('publish_clock', 'publish_ideal'):
         if not isinstance(p[key], bool):
             raise ConfigError(f'parameter {key} = {p[key]!r} must be true or false')
+    w = p['wait_for_subscribers']
+    if isinstance(w, bool) or not isinstance(w, int) or w < 0:
+        raise ConfigError(f'parameter wait_for_subscribers = {w!r} must be an integer >= 0')
     p['rpm'] = validate_rpm(p['rpm'])
     p['motor_accel_rpm_s'] = _number(p, 'motor_accel_rpm_s', 0.0, lo_open=True)
     p['sample_rate_hz'] = _number(p, 'sample_rate_hz', 0.0, MAX_SAMPLE_RATE_HZ, lo_open=True)

@@ -21,7 +21,7 @@ from .errors import ConfigError, SolverError
 from .linkage_fe import FlexibleFourBar
 from .newmark import (Integrator, Scheme, axial_forces_for, consistent_acceleration,
                       propagate, step_maps)
-from .outputs import compute_outputs
+from .outputs import compute_outputs, output_names, output_operator
 
 
 @dataclass
@@ -154,6 +154,32 @@ class Simulation:
             self._maps[key] = F
         return self._maps[key]
 
+    def revolution_output_maps(self, rpm):
+        """Outputs over one revolution as affine functions of the state x0 at its start.
+
+        Returns (O (steps+1, n_out, N), o (steps+1, n_out), Phi (N, N), c (N,)): outputs
+        Y[k] = O[k] x0 + o[k] (rows as outputs.output_names) and the end state Phi x0 + c.
+        Built once per speed from the step maps; then a revolution costs one product.
+        """
+        key = ('O', float(rpm))
+        if key not in self._maps:
+            A, b, _, t = self.revolution_maps(rpm)
+            w = rpm * 2 * math.pi / 60
+            st = self.model.rigid(*self.constant_speed(w)(t))
+            H, h = output_operator(self.model, st, self.revolution_axial_forces(rpm),
+                                   self.cfg.crank_inertia)
+            N = A.shape[1]
+            Phi, c = np.eye(N), np.zeros(N)
+            O, o = np.empty(H.shape), np.empty(h.shape)
+            O[0], o[0] = H[0], h[0]
+            for k in range(A.shape[0]):
+                Phi = A[k] @ Phi
+                c = A[k] @ c + b[k]
+                O[k + 1] = H[k + 1] @ Phi
+                o[k + 1] = H[k + 1] @ c + h[k + 1]
+            self._maps[key] = (O, o, Phi, c)
+        return self._maps[key]
+
     def _fits(self, rpm):
         steps = self._grid(rpm)[2]
         return steps * self.model.state_size ** 2 * 8 <= self.MAP_MEMORY_LIMIT
@@ -197,6 +223,17 @@ class Simulation:
         if self.cfg.model.axial_force in ('lagged', 'iterated'):
             return self._transient_stepping(revs, rpm)
         _, period, steps = self._grid(rpm)
+        if self._fits(rpm):
+            O, o, Phi, c = self.revolution_output_maps(rpm)
+            x = self._initial_state(rpm)
+            Y = [(O[0] @ x + o[0])[None]]
+            for r in range(revs):
+                Y.append((O[1:].reshape(-1, O.shape[2]) @ x).reshape(o[1:].shape) + o[1:])
+                x = Phi @ x + c
+                if self.progress:
+                    self.progress(r + 1, revs)
+            t = np.arange(revs * steps + 1) * (period / steps)
+            return self._result_from_outputs(t, np.concatenate(Y), rpm, steps, x)
         X = [self._initial_state(rpm)[None]]
         for r in range(revs):
             for A, b in self.map_blocks(rpm):
@@ -227,12 +264,15 @@ class Simulation:
         rpm = rpm or self.cfg.rpm
         _, period, N = self._grid(rpm)
         t_rev = np.linspace(0.0, period, N + 1)
-        Phi = np.eye(self.model.state_size)
-        c = np.zeros(self.model.state_size)
-        for A, b in self.map_blocks(rpm):
-            for k in range(A.shape[0]):
-                Phi = A[k] @ Phi
-                c = A[k] @ c + b[k]
+        if self._fits(rpm):
+            _, _, Phi, c = self.revolution_output_maps(rpm)
+        else:
+            Phi = np.eye(self.model.state_size)
+            c = np.zeros(self.model.state_size)
+            for A, b in self.map_blocks(rpm):
+                for k in range(A.shape[0]):
+                    Phi = A[k] @ Phi
+                    c = A[k] @ c + b[k]
         J = np.eye(len(c)) - Phi
         try:
             x0 = np.linalg.solve(J, c)
@@ -253,12 +293,19 @@ class Simulation:
                                   f'{max_iter} iterations')
         else:
             X = self._propagate_revolution(rpm, x0)
+            if self._fits(rpm):
+                O, o, _, _ = self.revolution_output_maps(rpm)
+                out = self._result_from_outputs(t_rev, np.einsum('kij,j->ki', O, x0) + o, rpm, N)
+                out._X = X
+                return self._finish_steady(out, X)
+        return self._finish_steady(self._result(t_rev, X, rpm, N), X)
+
+    def _finish_steady(self, out, X):
+        """Periodicity residual max |x(T) - x(0)| / max |x| over displacements, velocities."""
         n2 = 2 * self.model.n
         scale = np.abs(X[:, :n2]).max(axis=0) + 1e-300
-        residual = float(np.max(np.abs(X[-1, :n2] - X[0, :n2]) / scale))
-        t = t_rev
-        out = self._result(t, X, rpm, N)
-        out.periodicity_residual, out.steady = residual, True
+        out.periodicity_residual = float(np.max(np.abs(X[-1, :n2] - X[0, :n2]) / scale))
+        out.steady = True
         return out
 
     def _propagate_revolution(self, rpm, x0):
@@ -266,6 +313,20 @@ class Simulation:
         for A, b in self.map_blocks(rpm):
             X.append(propagate(A, b, X[-1][-1])[1:])
         return np.concatenate(X)
+
+    def _result_from_outputs(self, t, Y, rpm, steps, x_end=None):
+        w = rpm * 2 * math.pi / 60
+        th2, w2, a2 = self.constant_speed(w)(t)
+        st = self.model.rigid(th2, w2, a2)
+        names = output_names(self.model)
+        col = {nm: Y[:, i] for i, nm in enumerate(names)}
+        gauges = {m.name: {q: col[f'{m.name}.{q}'] for q in ('w', 'w_rel', 'strain', 'moment')}
+                  for m in self.model.meshes}
+        axial = Y[:, names.index('axial_force.0'):]
+        res = SimulationResult(t, th2, w2, st.theta3, st.omega3, st.theta4, st.omega4, gauges,
+                               axial, col['crank_torque'], None, rpm, steps)
+        res.final_state = x_end
+        return res
 
     def _result(self, t, X, rpm, steps):
         n = self.model.n
@@ -279,8 +340,8 @@ class Simulation:
                 U, self.model.pin_maps(st)[0]))
         else:
             F = self.revolution_axial_forces(rpm)[np.arange(len(t)) % steps]
-        gauges, axial, torque = compute_outputs(self.model, st, U, V, Acc, F,
-                                                self.cfg.crank_inertia, Hv)
+        gauges, axial, torque = compute_outputs(self.model, st, U, V, Acc,
+                                                self.cfg.crank_inertia, Hv, F)
         res = SimulationResult(t, th2, w2, st.theta3, st.omega3, st.theta4, st.omega4, gauges,
                                axial, torque, U, rpm, steps)
         res._X = X

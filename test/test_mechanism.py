@@ -139,3 +139,23 @@ def test_crank_torque_does_the_work_the_damping_dissipates():
                                    integration__scheme='newmark')).steady_state()
     work0 = np.trapezoid(undamped.crank_torque * undamped.omega2, undamped.t)
     assert abs(work0) < 0.05 * work
+
+
+@pytest.mark.parametrize('preset', ['steel_342rpm', 'composite_280rpm'])
+def test_output_maps_equal_the_outputs_of_the_propagated_states(preset):
+    """The fast path (outputs as affine maps of a revolution's start state) against the
+    reference path (propagate every state, then outputs.compute_outputs)."""
+    sim = Simulation(load_config(preset))
+    fast = sim.transient(2)
+    x0 = sim._initial_state(sim.cfg.rpm)
+    X1 = sim._propagate_revolution(sim.cfg.rpm, x0)
+    X = np.concatenate([X1, sim._propagate_revolution(sim.cfg.rpm, X1[-1])[1:]])
+    ref = sim._result(fast.t, X, sim.cfg.rpm, fast.steps_per_rev)
+    for link in ('coupler', 'rocker'):
+        for q in ('w', 'w_rel', 'strain', 'moment'):
+            a, b = fast.gauges[link][q], ref.gauges[link][q]
+            assert np.allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())
+    assert np.allclose(fast.crank_torque, ref.crank_torque, rtol=1e-9,
+                       atol=1e-12 * np.abs(ref.crank_torque).max())
+    assert np.allclose(fast.axial_force, ref.axial_force, rtol=1e-9,
+                       atol=1e-12 * np.abs(ref.axial_force).max())

@@ -27,7 +27,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from fourbar_rig.bag_reader import bag_files, bag_info
+from fourbar_rig.bag_reader import bag_files, bag_info, iter_bag_messages
 from fourbar_rig.mcap_io import recover
 from fourbar_rig.nodes.recorder_node import RecorderNode
 
@@ -45,7 +45,8 @@ ENV = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE=
 class RigPublisher:
     """The rig stand-in: publishes k = 0..n-1 on both topics from a thread, paced at RATE."""
 
-    def __init__(self, context):
+    def __init__(self, context, rate=RATE):
+        self.rate = rate
         self.node = rclpy.create_node('fake_rig', context=context)
         q = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.js = self.node.create_publisher(JointState, '/fourbar/joint_states', q)
@@ -58,7 +59,7 @@ class RigPublisher:
         self.thread = None
 
     def stamp(self, k):
-        return self.t0 + round(k * 1e9 / RATE)
+        return self.t0 + round(k * 1e9 / self.rate)
 
     def wait_for_recorder(self, timeout_s=20.0):
         end = time.monotonic() + timeout_s
@@ -76,7 +77,7 @@ class RigPublisher:
             js.velocity = [0.0, 0.0, 0.0]
             start = time.monotonic()
             for k in range(n):
-                due = start + k / RATE
+                due = start + k / self.rate
                 while (wait := due - time.monotonic()) > 0:
                     time.sleep(wait if wait > 0.002 else 0)
                 s = self.stamp(k)
@@ -173,37 +174,50 @@ def stop(proc, sig=signal.SIGINT, timeout_s=15):
     return proc.returncode, out
 
 
-def test_in_process_recorder_records_every_message(context, tmp_path):
+@pytest.mark.parametrize('executor, rate', [('events', RATE), ('single_threaded', 500.0)])
+def test_in_process_recorder_records_every_message(context, tmp_path, executor, rate):
+    """The SingleThreadedExecutor variant (message info: source timestamps, sequence numbers)
+    receives less than half as much here, so it runs at 500 Hz."""
     bag = tmp_path / 'inproc'
     rec = RecorderNode(context=context, parameter_overrides=[
         Parameter('output_dir', value=str(bag)), Parameter('array_stamp_index', value=0),
-        Parameter('discovery_period_s', value=0.2), Parameter('chunk_size', value=65536)])
-    executor = rec.make_executor()
-    pub = RigPublisher(context)
+        Parameter('discovery_period_s', value=0.2), Parameter('chunk_size', value=65536),
+        Parameter('executor', value=executor)])
+    spinner = rec.make_executor()
+    pub = RigPublisher(context, rate)
+    n = int(rate * DURATION)
     try:
         end = time.monotonic() + 15
         while min(p.get_subscription_count() for p in (pub.js, pub.ga)) == 0:
             assert time.monotonic() < end, 'recorder never subscribed'
-            executor.spin_once(timeout_sec=0.05)
-        pub.start()
+            spinner.spin_once(timeout_sec=0.05)
+        pub.start(n)
         end = time.monotonic() + DURATION + 15
         while (pub.thread.is_alive() or min(r['received'] for r in rec.report().values()
                                             if r['type'] != 'std_msgs/msg/String') < pub.sent):
             assert time.monotonic() < end, f'recorder has {rec.report()} of {pub.sent}'
-            executor.spin_once(timeout_sec=0.05)
+            spinner.spin_once(timeout_sec=0.05)
         pub.join()
         report = rec.report()
         rec.close()
     finally:
-        executor.shutdown()
+        spinner.shutdown()
         pub.close()
         rec.destroy_node()
     assert report['/fourbar/joint_states']['missing_by_stamps'] == 0
-    assert report['/fourbar/gauges']['written'] == N
+    assert report['/fourbar/gauges']['written'] == n
     assert_prefix(bag, pub, complete=True)
     info = bag_info(bag)
     assert info['rig_metadata']['rig_config'] == RIG_YAML
     assert 'missing_by_stamps: 0' in info['rig_metadata']['recorder_report']
+    times = [(m.log_time_ns, m.publish_time_ns) for m in iter_bag_messages(
+        bag, ['/fourbar/joint_states'])]
+    assert len(times) == n
+    if executor == 'single_threaded':     # publish time = the sender's source timestamp
+        assert all(0 < pub_t < log_t for log_t, pub_t in times)
+        assert report['/fourbar/joint_states']['missing_by_sequence'] == 0
+    else:                                  # no message info: publish time = log time
+        assert all(pub_t == log_t for log_t, pub_t in times)
 
 
 def test_subprocess_records_late_topics_every_message_and_finishes_on_sigint(context, tmp_path):

@@ -50,11 +50,13 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import String
 
+from fourbar_rig.cdr_batch import SENTINEL_NSEC, SENTINEL_SEC, CdrTemplate, sentinel_values
 from fourbar_rig.config import load_config
 from fourbar_rig.errors import ConfigError, FourbarError
 from fourbar_rig.realtime import LINKS, RigStream
@@ -79,6 +81,24 @@ def _qos(depth, latched=False):
 
 def _stamp(header, ns):
     header.stamp.sec, header.stamp.nanosec = divmod(int(ns), _NS)
+
+
+def joint_state_template(names):
+    """CdrTemplate of a JointState with these names and one position per name, checked by
+    deserialising with rclpy (None if that fails: then messages are published as objects).
+    Bytes are not compared with serialize_message: its alignment padding is not zeroed."""
+    m = JointState(name=list(names), position=sentinel_values(len(names)))
+    m.header.stamp.sec, m.header.stamp.nanosec = SENTINEL_SEC, SENTINEL_NSEC
+    tpl = CdrTemplate.locate(serialize_message(m), len(names))
+    values = np.random.default_rng(1).standard_normal((2, len(names)))
+    stamps = np.array([1_234_567_890_123_456_789, 5], np.int64)
+    for b, ns, row in zip(tpl.batch(stamps, values), stamps.tolist(), values.tolist()):
+        got = deserialize_message(b, JointState)
+        if (list(got.name) != list(names) or list(got.position) != row or list(got.velocity)
+                or list(got.effort) or got.header.frame_id
+                or got.header.stamp.sec * _NS + got.header.stamp.nanosec != ns):
+            return None
+    return tpl
 
 
 class SimNode(Node):
@@ -137,10 +157,12 @@ class SimNode(Node):
         self._msg = {name: JointState(name=names) for name, names in (
             ('gauges', list(LINKS)), ('ideal', IDEAL_NAMES), ('gauges_measured', MEASURED_NAMES),
             ('joint_states', ['crank', 'coupler', 'rocker']))}
+        self._templates = {name: joint_state_template(m.name) for name, m in self._msg.items()
+                           if name != 'joint_states'}
         rtf = p['real_time_factor']
         self._chunk_s = p['block_period_s']                 # sim seconds a tick at rtf = 0
         self._max_chunk_s = 4 * p['block_period_s'] * max(rtf, 1.0)
-        self._wall0 = None
+        self._wall0, self._waiting = None, False
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
                        'longest_tick_s': 0.0, 'cpu_s': 0.0}
         self._interval = dict(self._stats, wall=time.monotonic(), sim=0.0)
@@ -186,6 +208,13 @@ class SimNode(Node):
         if self.done.done():
             return
         if self._wall0 is None:
+            want = self.params['wait_for_subscribers']
+            if want and self._pub['gauges'].get_subscription_count() < want:
+                if not self._waiting:
+                    self._waiting = True
+                    self.get_logger().info(f'waiting for {want} subscriber(s) on '
+                                           f'{self.topics["gauges"]}')
+                return
             self._start()
         w0, c0 = time.monotonic(), time.process_time()
         p, st = self.params, self.stream
@@ -224,7 +253,15 @@ class SimNode(Node):
         if 'gauges_measured' in pub:
             rows['gauges_measured'] = np.hstack([block.measured_volts, block.measured_strain])
         for name, values in rows.items():
-            m, publish = msg[name], pub[name].publish
+            publish, tpl = pub[name].publish, self._templates[name]
+            if tpl is not None:                 # the same bytes, serialised for the block
+                handle = pub[name].handle
+                raw = getattr(handle, 'publish_raw', None)
+                with handle:
+                    for data in tpl.batch(block.stamp_ns, values):
+                        raw(data) if raw is not None else publish(data)
+                continue
+            m = msg[name]
             t = m.header.stamp
             for (t.sec, t.nanosec), row in zip(stamps, values.tolist()):
                 m.position = row
@@ -261,6 +298,7 @@ class SimNode(Node):
         out = {'sim_time_s': sim, 'samples': s['samples'], 'ticks': s['ticks'],
                'real_time_factor_set': self.params['real_time_factor'],
                'real_time_factor_achieved': (sim - iv['sim']) / wall,
+               'real_time_factor_mean': sim / max(now - self._wall0, 1e-9),
                'overruns': s['overruns'], 'overruns_interval': s['overruns'] - iv['overruns'],
                'worst_lateness_s': s['worst_lateness_s'], 'longest_tick_s': s['longest_tick_s'],
                'cpu_fraction_ticks': (s['cpu_s'] - iv['cpu_s']) / wall,

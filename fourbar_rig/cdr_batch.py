@@ -1,0 +1,69 @@
+"""Serialise a block of same-shaped messages at once by patching a CDR template.
+
+ROS-free.  A message whose only per-sample changes are its header stamp and a fixed number of
+float64 values (a ``sensor_msgs/JointState`` with a fixed name list, say) has the same CDR layout
+every time (OMG XTypes 1.3, 7.4.3.5 plain CDR, as in ``cdr_peek``).  The caller serialises one
+template whose stamp and values are sentinels; :meth:`CdrTemplate.locate` finds their byte
+offsets, and :meth:`CdrTemplate.batch` writes a whole block of stamps and values into copies of
+the template with numpy, giving the bytes ``Publisher.publish`` sends as they are
+(rclpy's ``publish_raw``: about 3 us a message here, against 14 us for a message object).
+"""
+
+__all__ = ['CdrTemplate', 'SENTINEL_SEC', 'SENTINEL_NSEC', 'sentinel_values']
+
+import numpy as np
+
+from .errors import FourbarError
+
+SENTINEL_SEC = 0x5A3C1E2D          # int32 seconds of the template's stamp
+SENTINEL_NSEC = 0x3B2A1908         # uint32 nanoseconds (< 1e9)
+_NS = 1_000_000_000
+
+
+def sentinel_values(count):
+    """``count`` distinct float64 values unlikely to appear anywhere else in a message."""
+    return [-1.2345678910111213e-287 * (i + 1) for i in range(count)]
+
+
+class CdrTemplate:
+    """Bytes of a template message with the offsets of its stamp and float64 value slots."""
+
+    def __init__(self, template, stamp_offset, value_offsets):
+        self.template = np.frombuffer(bytes(template), np.uint8)
+        self.little = bool(self.template[1] & 1)
+        self.stamp_offset = int(stamp_offset)
+        self.value_offsets = [int(o) for o in value_offsets]
+
+    @classmethod
+    def locate(cls, template, n_values):
+        """Find the sentinel stamp and the ``n_values`` sentinel values in ``template``
+        (FourbarError unless each occurs exactly once)."""
+        data = bytes(template)
+        e = '<' if data[1] & 1 else '>'
+        stamp = np.array([SENTINEL_SEC], e + 'i4').tobytes() + \
+            np.array([SENTINEL_NSEC], e + 'u4').tobytes()
+        offsets = []
+        for pattern in [stamp] + [np.array([v], e + 'f8').tobytes()
+                                  for v in sentinel_values(n_values)]:
+            at = data.find(pattern)
+            if at < 0 or data.find(pattern, at + 1) >= 0:
+                raise FourbarError('CDR template: a sentinel is missing or not unique')
+            offsets.append(at)
+        return cls(data, offsets[0], offsets[1:])
+
+    def batch(self, stamps_ns, values):
+        """bytes of each message: stamps_ns (S,) int64 [ns], values (S, V) float64."""
+        stamps_ns = np.asarray(stamps_ns, np.int64)
+        values = np.asarray(values, float).reshape(stamps_ns.size, len(self.value_offsets))
+        S, L = stamps_ns.size, self.template.size
+        buf = np.tile(self.template, (S, 1))
+        e = '<' if self.little else '>'
+        sec, nsec = np.divmod(stamps_ns, _NS)
+        o = self.stamp_offset
+        buf[:, o:o + 4] = sec.astype(e + 'i4').view(np.uint8).reshape(S, 4)
+        buf[:, o + 4:o + 8] = nsec.astype(e + 'u4').view(np.uint8).reshape(S, 4)
+        v8 = np.ascontiguousarray(values, dtype=e + 'f8').view(np.uint8).reshape(S, -1, 8)
+        for c, off in enumerate(self.value_offsets):
+            buf[:, off:off + 8] = v8[:, c]
+        flat = buf.tobytes()
+        return [flat[i * L:(i + 1) * L] for i in range(S)]

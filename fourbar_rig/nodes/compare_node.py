@@ -1,0 +1,243 @@
+"""``compare_node``: score measured gauge traces against the simulated ones, live or replayed.
+
+Subscriptions (names, types and field paths are parameters, defaults in
+:data:`fourbar_rig.compare_params.COMPARE_DEFAULTS`): the measured gauge channels
+(``/fourbar/gauges_measured``), the zero-index trigger (``/fourbar/trigger``), with
+``reference:=ideal_topic`` the sim node's ideal channels (``/fourbar/ideal``); and
+``~/write_report`` std_msgs/Empty, which writes the report now (std_srvs is not installed in
+the Kilted wheels, so no Trigger service).
+
+Publications: ``~/revolution_scores`` std_msgs/String (JSON, every metric, one message a
+revolution), ``~/scores`` std_msgs/Float64MultiArray (the plottable fields of
+:data:`fourbar_rig.compare_params.SCORE_FIELDS`), ``~/status`` std_msgs/String (JSON, transient
+local: state 'waiting' | 'ok' | 'warning' | 'no data' | 'error', counts, speed, the last
+warnings). Each callback makes one call into :class:`fourbar_rig.comparison.Comparison`. Missing
+triggers, a channel that stops, a speed off the configuration's are logged and put in the
+status, never raised; a message the field paths cannot read is logged (once a topic) and
+counted. The report (report.json, overlay.png) goes to ``report_dir`` on request and at exit.
+
+An unknown ``-p`` name or a bad value is one error line and exit code 2.
+"""
+import sys
+import time
+
+import rclpy
+import rclpy.exceptions
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
+
+from fourbar_rig.compare_params import (COMPARE_DEFAULTS, SCORE_FIELDS, build_engine, report_dir,
+                                        score_payload, score_vector, status_payload,
+                                        validate_compare_params)
+from fourbar_rig.comparison_report import build_report, summary_lines, write_report
+from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.nodes.recorder_node import message_class
+
+__all__ = ['CompareNode', 'main']
+
+
+class CompareNode(Node):
+    """Wires rclpy to the comparison engine (see the module docstring)."""
+
+    def __init__(self, node_name='compare_node', **kwargs):
+        super().__init__(node_name, **kwargs)
+        try:
+            self.params = p = validate_compare_params(self._read_parameters())
+            self.comparison, self.inputs, self.cfg = build_engine(p)
+            classes = {k: self._type(p[k]) for k in ('gauges_type', 'trigger_type', 'ideal_type')}
+        except Exception:
+            super().destroy_node()
+            raise
+        self.add_on_set_parameters_callback(self._refuse_change)
+        self.read_errors, self.reports_written, self.last_report = 0, 0, None
+        self._bad_topics, self._last_msg, self._state = set(), None, 'waiting'
+        depth = p['qos_depth']
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(classes['gauges_type'], p['gauges_topic'],
+                                 lambda m: self._on_gauges(m, False), qos)
+        self.create_subscription(classes['trigger_type'], p['trigger_topic'],
+                                 self._on_trigger, qos)
+        if p['reference'] == 'ideal_topic':
+            self.create_subscription(classes['ideal_type'], p['ideal_topic'],
+                                     lambda m: self._on_gauges(m, True), qos)
+        self.create_subscription(Empty, '~/write_report', lambda _: self.write_report(), 10)
+        self._pub_json = self.create_publisher(String, '~/revolution_scores', 100)
+        self._pub_vec = self.create_publisher(Float64MultiArray, '~/scores', 100)
+        self._pub_status = self.create_publisher(String, '~/status', latched)
+        self.create_timer(p['process_period_s'], self.process)
+        self.create_timer(p['status_period_s'], self._publish_status)
+        self._next_summary = time.monotonic() + p['summary_period_s']
+        self.get_logger().info(
+            f'comparing {p["gauges_topic"]} (triggers {p["trigger_topic"]}) against '
+            + (f'the model {self.cfg.name}' if p['reference'] == 'model' else p['ideal_topic'])
+            + f', {p["quantity"]}; report into {report_dir(p)}')
+        self._publish_status()
+
+    # -- parameters ------------------------------------------------------------------------
+    def _read_parameters(self):
+        builtin = set(self._parameters)
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        values = {}
+        for name, default in COMPARE_DEFAULTS.items():
+            try:
+                values[name] = self.declare_parameter(name, default, dyn).value
+            except (rclpy.exceptions.InvalidParameterTypeException,
+                    rclpy.exceptions.InvalidParameterValueException) as exc:
+                raise ConfigError(f'parameter {name}: {exc}') from None
+        unknown = sorted(set(self._parameter_overrides) - set(COMPARE_DEFAULTS) - builtin)
+        if unknown:
+            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
+                              f'known: {sorted(COMPARE_DEFAULTS)}')
+        return values
+
+    @staticmethod
+    def _type(type_name):
+        cls = message_class(type_name)
+        if cls is None:
+            raise ConfigError(f'message type {type_name!r} is not installed (pkg/msg/Type)')
+        return cls
+
+    def _refuse_change(self, params):
+        names = [q.name for q in params if q.name in COMPARE_DEFAULTS]
+        if names:
+            return SetParametersResult(successful=False,
+                                       reason=f'{names} are fixed for a comparison; restart it')
+        return SetParametersResult(successful=True)
+
+    # -- callbacks -------------------------------------------------------------------------
+    def _now_s(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _read_error(self, topic, exc):
+        self.read_errors += 1
+        if topic not in self._bad_topics:
+            self._bad_topics.add(topic)
+            self.get_logger().error(f'cannot read {topic}: {exc} (check the *_field parameters)')
+
+    def _on_gauges(self, msg, ideal):
+        self._last_msg = time.monotonic()
+        topic = self.params['ideal_topic' if ideal else 'gauges_topic']
+        try:
+            t, v = self.inputs.samples(msg, self._now_s(), ideal=ideal)
+            self.comparison.add_samples(t, v, stream='reference' if ideal else 'measured')
+        except FourbarError as exc:
+            self._read_error(topic, exc)
+
+    def _on_trigger(self, msg):
+        self._last_msg = time.monotonic()
+        try:
+            self.comparison.add_triggers(self.inputs.triggers(msg, self._now_s()))
+        except FourbarError as exc:
+            self._read_error(self.params['trigger_topic'], exc)
+            return
+        self.process()
+
+    def process(self, final=False):
+        """Score what is complete, publish each new score, log new warnings."""
+        seen = sum(self.comparison.warning_counts.values())
+        for score in (self.comparison.finish() if final else self.comparison.process()):
+            self._publish(self._pub_json, String(data=score_payload(score)))
+            vec = Float64MultiArray(data=score_vector(score))
+            vec.layout.dim = [MultiArrayDimension(label=','.join(SCORE_FIELDS),
+                                                  size=len(SCORE_FIELDS),
+                                                  stride=len(SCORE_FIELDS))]
+            self._publish(self._pub_vec, vec)
+        new = sum(self.comparison.warning_counts.values()) - seen
+        for w in list(self.comparison.warnings)[-new:] if new > 0 else []:
+            self.get_logger().warning(f'{w.code}: {w.message}')
+        if self.params['summary_period_s'] > 0 and time.monotonic() >= self._next_summary:
+            self._next_summary = time.monotonic() + self.params['summary_period_s']
+            self.log_summary()
+
+    def _status_state(self):
+        c = self.comparison
+        if self.read_errors:
+            return 'error'
+        if self._last_msg is None:
+            return 'waiting'
+        if time.monotonic() - self._last_msg > self.params['no_data_timeout_s']:
+            return 'no data'
+        recent = {w.code for w in list(c.warnings)[-5:]} - {'speed_recovered',
+                                                            'channel_resumed'}
+        return 'warning' if (recent or not c.speed_ok) else 'ok'
+
+    def _publish_status(self, extra=None):
+        state = self._status_state()
+        if state != self._state and state in ('no data', 'error'):
+            self.get_logger().warning(f'status: {state}')
+        self._state = state
+        self._publish(self._pub_status, String(data=status_payload(
+            self.comparison, state, dict({'read_errors': self.read_errors,
+                                          'report': self.last_report}, **(extra or {})))))
+
+    def _publish(self, publisher, msg):
+        if self.context.ok():          # at exit the context may already be shut down
+            publisher.publish(msg)
+
+    # -- report ----------------------------------------------------------------------------
+    def report(self):
+        return build_report(self.comparison, f'live {self.params["gauges_topic"]}',
+                            self.cfg.name, {'read_errors': self.read_errors})
+
+    def log_summary(self):
+        for line in summary_lines(self.report()):
+            self.get_logger().info(line)
+
+    def write_report(self):
+        """Write report.json and overlay.png into report_dir; returns the JSON path or None."""
+        try:
+            path, _ = write_report(self.report(), report_dir(self.params))
+        except FourbarError as exc:
+            self.get_logger().error(str(exc))
+            return None
+        self.reports_written += 1
+        self.last_report = path
+        self.get_logger().info(f'report written: {path}')
+        self._publish_status()
+        return path
+
+    def close(self):
+        """Decide the remaining revolutions, log the summary and (report_on_exit) write it."""
+        self.process(final=True)
+        self.log_summary()
+        if self.params['report_on_exit']:
+            self.write_report()
+
+
+def main(args=None):
+    """Entry point (jazzy talker shape); returns 0, or 2 on a bad parameter."""
+    rclpy.init(args=args)
+    node = executor = None
+    code = 0
+    try:
+        node = CompareNode()
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except FourbarError as exc:
+        print(f'compare_node: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            try:
+                node.close()
+            except Exception as exc:   # noqa: BLE001 - never lose the exit path
+                print(f'compare_node: closing failed: {exc}', file=sys.stderr)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
