@@ -193,6 +193,19 @@ def read_csv(path, quantity=None):
     return MeasuredRecord(t, data[:, 1:3], triggers, declared or quantity, os.path.abspath(path))
 
 
+def _config_name(text):
+    """Configuration name in a recorded rig_config: the sim node's run record (config_name,
+    config.name) or a plain configuration (name); '' if there is none."""
+    try:
+        doc = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        return ''
+    if not isinstance(doc, dict):
+        return ''
+    conf = doc.get('config') if isinstance(doc.get('config'), dict) else {}
+    return str(doc.get('config_name') or conf.get('name') or doc.get('name') or '')
+
+
 def read_mcap(path, input_map=None, with_reference=False):
     """MeasuredRecord of an MCAP recording (decoding the topics of ``input_map``)."""
     m = input_map or InputMap()
@@ -220,16 +233,10 @@ def read_mcap(path, input_map=None, with_reference=False):
             raise DataError(f'{info["path"]}: {msg.topic} ({msg.type}): {exc}') from None
     if not ts:
         raise DataError(f'{info["path"]}: no message on {m.gauges_topic}')
-    name = ''
-    text = info['rig_metadata'].get('rig_config', '')
-    if text:
-        try:
-            name = str((yaml.safe_load(text) or {}).get('name', ''))
-        except (yaml.YAMLError, AttributeError):
-            name = ''
+    rec_name = _config_name(info['rig_metadata'].get('rig_config', ''))
     rec = MeasuredRecord(np.concatenate(ts), np.concatenate(vs),
                          np.concatenate(trig) if trig else np.empty(0), None, info['path'],
-                         config_name=name)
+                         config_name=rec_name)
     if with_reference:
         if not rts:
             raise DataError(f'{info["path"]}: no message on {m.ideal_topic}')
