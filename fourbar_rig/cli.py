@@ -178,7 +178,9 @@ def build_parser():
     return p
 
 
-_EXTENSIONS = []
+from .material_cli import register as _register_material  # noqa: E402
+
+_EXTENSIONS = [_register_material]
 
 
 def main(argv=None):

@@ -26,10 +26,13 @@ __all__ = ['register', 'cmd_test', 'cmd_fit', 'coupler_span', 'KINDS']
 
 from pathlib import Path
 
+from .units import PSI
+
 KINDS = ('ramp', 'creep', 'relaxation', 'ringdown')
-_PSI = 6894.757293168361          # Pa per lbf/in^2
-_ONLY = {'stress': ('ramp', 'creep'), 'strain': ('relaxation',), 'duration': ('creep', 'relaxation'),
-         'ramp_times': ('ramp',), 'elements': ('ringdown',), 'cycles': ('ringdown',),
+
+_ONLY = {'stress': ('ramp', 'creep'), 'strain': ('relaxation',),
+         'duration': ('creep', 'relaxation'), 'ramp_times': ('ramp',),
+         'elements': ('ringdown',), 'cycles': ('ringdown',),
          'release': ('ringdown',), 'method': ('ringdown',), 'undamped': ('ringdown',)}
 
 
@@ -46,7 +49,8 @@ def _times(text):
 def register(sub):
     """Add the ``material`` command group (test, fit) to an argparse subparsers object."""
     m = sub.add_parser('material', help='virtual material tests and fits of their data',
-                       description=__doc__.splitlines()[0])
+                       description='Virtual material tests of a link specimen and fits of '
+                                   'their data.')
     msub = m.add_subparsers(dest='material_command', required=True)
 
     t = msub.add_parser('test', help='virtual ramp, creep, relaxation or ring-down test')
@@ -130,8 +134,8 @@ def _ramp(args, cfg, seg, spec):
     for run in runs:
         tan, sec = effective_moduli(run.strain, run.stress_Pa)
         T = run.time_s[len(run.time_s) // 2]
-        print(f'{T:>10g}{tan / 1e9:>14.4f}{sec / 1e9:>13.4f}{tan / _PSI / 1e6:>15.4f}'
-              f'{sec / _PSI / 1e6:>14.4f}')
+        print(f'{T:>10g}{tan / 1e9:>14.4f}{sec / 1e9:>13.4f}{tan / PSI / 1e6:>15.4f}'
+              f'{sec / PSI / 1e6:>14.4f}')
     if args.csv:
         p = Path(args.csv)
         for run in runs:

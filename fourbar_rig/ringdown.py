@@ -175,6 +175,8 @@ def ringdown_test(specimen, length, elements=8, tip_load=None, release='instanta
     for key, v, low in (('cycles', cycles, 4), ('steps_per_period', steps_per_period, 16)):
         if isinstance(v, bool) or int(v) != v or v < low:
             raise ConfigError(f'{key} = {v!r} must be an integer >= {low}')
+    if tip_load is not None and not (np.isfinite(tip_load) and tip_load != 0):
+        raise ConfigError(f'tip_load = {tip_load!r} must be a finite non-zero force [N]')
     a, b = (float(x) for x in rayleigh)
     if not (np.isfinite(a) and np.isfinite(b) and a >= 0 and b >= 0):
         raise ConfigError(f'rayleigh = {rayleigh!r}: a [1/s] and b [s] must be finite and >= 0')

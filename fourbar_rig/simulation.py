@@ -198,6 +198,31 @@ class Simulation:
                                 self.scheme, self._linear_axial())
             yield A, b
 
+    def _banded(self, rpm):
+        """(BandedRevolution, block-diagonal sparse output operator, offsets) for meshes whose
+        dense maps do not fit (elastic links), cached per speed."""
+        key = ('banded', float(rpm))
+        if key not in self._maps:
+            from scipy.sparse import block_diag, csr_matrix
+            from .banded import BandedRevolution
+            w, period, steps = self._grid(rpm)
+            t = np.linspace(0.0, period, steps + 1)
+            br = BandedRevolution(self.model, t, self.constant_speed(w), self.scheme,
+                                  self._linear_axial())
+            blocks, offsets = [], []
+            for k in range(0, steps + 1, 32):
+                sl = slice(k, min(k + 32, steps + 1))
+                st = self.model.rigid(*self.constant_speed(w)(t[sl]))
+                H, h = output_operator(self.model, st, br.F[sl], self.cfg.crank_inertia)
+                blocks += [csr_matrix(Hk) for Hk in H]
+                offsets.append(h)
+            self._maps[key] = (br, block_diag(blocks, format='csr'), np.concatenate(offsets))
+        return self._maps[key]
+
+    def _banded_outputs(self, rpm, X):
+        _, Hs, h = self._banded(rpm)
+        return (Hs @ X.ravel()).reshape(h.shape) + h
+
     def _initial_state(self, rpm):
         w = rpm * 2 * math.pi / 60
         st = self.model.rigid(*self.constant_speed(w)(np.zeros(1)))
@@ -234,6 +259,19 @@ class Simulation:
                     self.progress(r + 1, revs)
             t = np.arange(revs * steps + 1) * (period / steps)
             return self._result_from_outputs(t, np.concatenate(Y), rpm, steps, x)
+        if not self.model.visco.active:             # large elastic mesh: banded steps
+            br = self._banded(rpm)[0]
+            x = self._initial_state(rpm)
+            Y = []
+            for r in range(revs):
+                X = br.run(x)
+                Yr = self._banded_outputs(rpm, X)
+                Y.append(Yr if r == 0 else Yr[1:])
+                x = X[-1]
+                if self.progress:
+                    self.progress(r + 1, revs)
+            t = np.arange(revs * steps + 1) * (period / steps)
+            return self._result_from_outputs(t, np.concatenate(Y), rpm, steps, x)
         X = [self._initial_state(rpm)[None]]
         for r in range(revs):
             for A, b in self.map_blocks(rpm):
@@ -264,6 +302,9 @@ class Simulation:
         rpm = rpm or self.cfg.rpm
         _, period, N = self._grid(rpm)
         t_rev = np.linspace(0.0, period, N + 1)
+        if not self._fits(rpm) and not self.model.visco.active \
+                and self.cfg.model.axial_force in ('quasistatic', 'none'):
+            return self._steady_state_banded(rpm, t_rev, N)
         if self._fits(rpm):
             _, _, Phi, c = self.revolution_output_maps(rpm)
         else:
@@ -300,6 +341,28 @@ class Simulation:
                 return self._finish_steady(out, X)
         return self._finish_steady(self._result(t_rev, X, rpm, N), X)
 
+    def _steady_state_banded(self, rpm, t_rev, N, tol=1e-9):
+        """x0 = P(x0) for the one-revolution map of a large mesh, by GMRES on (I - Phi) with
+        one banded revolution per product (Phi itself would be dense and large)."""
+        from scipy.sparse.linalg import LinearOperator, gmres
+        br = self._banded(rpm)[0]
+        n = self.model.n
+        zero = np.zeros(3 * n)
+        Xc = br.run(zero)
+        c = Xc[-1]
+        # scale u, v, a to comparable size so the residual is not all accelerations
+        d = np.repeat([np.abs(Xc[:, k * n:(k + 1) * n]).max() + 1e-300 for k in range(3)], n)
+        op = LinearOperator((len(c), len(c)), dtype=float,
+                            matvec=lambda y: y - (br.run(d * y)[-1] - c) / d)
+        y0, info = gmres(op, c / d, rtol=tol, atol=0.0, restart=100, maxiter=5)
+        x0 = d * y0
+        X = br.run(x0)
+        if info != 0 and np.max(np.abs(X[-1] - x0) / d) > 1e-6:
+            raise SolverError(f'periodic steady state (GMRES) did not converge ({info})')
+        out = self._result_from_outputs(t_rev, self._banded_outputs(rpm, X), rpm, N)
+        out._X = X
+        return self._finish_steady(out, X)
+
     def _finish_steady(self, out, X):
         """Periodicity residual max |x(T) - x(0)| / max |x| over displacements, velocities."""
         n2 = 2 * self.model.n
@@ -309,6 +372,8 @@ class Simulation:
         return out
 
     def _propagate_revolution(self, rpm, x0):
+        if not self._fits(rpm) and not self.model.visco.active:
+            return self._banded(rpm)[0].run(x0)
         X = [x0[None]]
         for A, b in self.map_blocks(rpm):
             X.append(propagate(A, b, X[-1][-1])[1:])

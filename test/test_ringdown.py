@@ -196,7 +196,7 @@ def test_csv_and_plot(tmp_path):
 @pytest.mark.parametrize('kwargs, match', [
     ({'release': 'slow'}, 'release'), ({'cycles': 2}, 'cycles'),
     ({'steps_per_period': 4}, 'steps_per_period'), ({'elements': 0}, 'elements'),
-    ({'rayleigh': (-1.0, 0.0)}, 'rayleigh')])
+    ({'rayleigh': (-1.0, 0.0)}, 'rayleigh'), ({'tip_load': 0.0}, 'tip_load')])
 def test_bad_arguments_name_the_value(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         ringdown_test(Specimen(WIDTH, DEPTH, elastic()), L, **kwargs)
