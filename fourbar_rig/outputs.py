@@ -117,11 +117,8 @@ def output_operator(model, st, F, crank_inertia=0.0):
     scale = np.ones(ne)
     if vl.active:
         scale[vl.elements] = vl.E_inf / vl.E0
-    hcol = {}                               # element -> (6, n_h) selector of its history sum
-    for j, e in enumerate(vl.elements if vl.active else []):
-        sel = np.zeros((6, vl.n_ve, vl.n_branch, 6))
-        sel[np.arange(6), j, :, np.arange(6)] = 1.0
-        hcol[e] = sel.reshape(6, vl.size)
+    hcol = {e: vl.history_selector(j)        # element -> (6, n_h) its summed history forces
+            for j, e in enumerate(vl.elements if vl.active else [])}
     H = np.zeros((T, len(output_names(model)), N))
     h0 = np.zeros((T, H.shape[1]))
     row, offset = 0, 0

@@ -13,13 +13,15 @@ with q linear in time (Taylor, Pister & Goudreau 1970; Simo & Hughes 1998, Ch. 1
 
 or the thesis' trapezoidal rule (eqs. 2-2.19..2-2.23, material.trapezoidal_update_factors) in
 the same form.  So at t_(n+1) the element looks elastic with the algorithmic modulus
-E_alg = E_inf + sum_i g_i, plus a history load from h^n and q^n.  The h_i (6-vectors per element
-and branch, flattened) extend the integrator's state x = (u, v, a, h).
+E_alg = E_inf + sum_i g_i, plus a history load from h^n and q^n.  Every h_i lies in the range
+of k (the element's three deformation modes: stretch and two bending modes), so it is stored
+as h_i = V eta_i with V (6 x 3) an orthonormal basis of that range: 3 internal variables per
+element and branch, flattened, extend the integrator's state x = (u, v, a, eta).
 
 This module builds the operators newmark.step_maps needs, vectorised over time:
   Q (T, 6 n_ve, n)   reduced displacements -> local DOFs of the viscoelastic elements
-  H (T, n, n_h)      internal variables -> reduced nodal forces (B_e^T, summed over branches)
-  W (n_h, 6 n_ve)    per branch (g_i / E0) k_e: strain-increment gain (needs dt)
+  H (T, n, n_h)      internal variables -> reduced nodal forces (B_e^T V, summed over branches)
+  W (n_h, 6 n_ve)    per branch (g_i / E0) V^T k_e: strain-increment gain (needs dt)
 """
 
 __all__ = ['ViscoLayout']
@@ -48,7 +50,14 @@ class ViscoLayout:
             m = mats[e]
             self.E_i[j, :len(m.E_i)] = m.E_i
             self.tau_i[j, :len(m.E_i)] = m.tau_i
-        self.size = 6 * self.n_ve * nb
+        # orthonormal basis of each element's deformation modes (range of k), (n_ve, 6, 3)
+        k = model.k[self.elements]
+        if self.n_ve:
+            _, vecs = np.linalg.eigh(k)
+            self.V = vecs[:, :, 3:]
+        else:
+            self.V = np.zeros((0, 6, 3))
+        self.size = 3 * self.n_ve * nb
 
     @property
     def active(self):
@@ -81,26 +90,33 @@ class ViscoLayout:
     def H(self, Bp):
         """(T, n, n_h): internal variables -> reduced forces, sum_i B_e^T h_(e,i)."""
         md, T, nb = self.model, Bp.shape[0], self.n_branch
-        out = np.zeros((T, md.n + 1, self.n_ve, nb, 6))
+        out = np.zeros((T, md.n + 1, self.n_ve, nb, 3))
         for j, e in enumerate(self.elements):
-            BT = np.swapaxes(Bp[:, e], -1, -2)                 # (T, 6 gathered, 6 local)
+            BTV = np.swapaxes(Bp[:, e], -1, -2) @ self.V[j]     # (T, 6 gathered, 3)
             for i in range(nb):
-                out[:, md.dof[e], j, i, :] += BT
+                out[:, md.dof[e], j, i, :] += BTV
         return out[:, :-1].reshape(T, md.n, self.size)
 
     def W(self, gain):
         """(K, n_h, 6 n_ve): per step, branch gains (g_i / E0) k_e on local increments."""
         K, nb = gain.shape[0], self.n_branch
-        k = self.model.k[self.elements]                           # (n_ve, 6, 6)
-        out = np.zeros((K, self.n_ve, nb, 6, self.n_ve, 6))
+        VTk = np.swapaxes(self.V, 1, 2) @ self.model.k[self.elements]     # (n_ve, 3, 6)
+        out = np.zeros((K, self.n_ve, nb, 3, self.n_ve, 6))
         for j in range(self.n_ve):
-            out[:, j, :, :, j, :] = (gain[:, j, :] / self.E0[j])[..., None, None] * k[j]
+            out[:, j, :, :, j, :] = (gain[:, j, :] / self.E0[j])[..., None, None] * VTk[j]
         return out.reshape(K, self.size, 6 * self.n_ve)
 
     def decay_diag(self, decay):
         """(K, n_h) diagonal of the decay operator D."""
-        return np.repeat(decay.reshape(decay.shape[0], -1), 6, axis=1)
+        return np.repeat(decay.reshape(decay.shape[0], -1), 3, axis=1)
 
     def element_history(self, h):
         """(T, n_h) -> (T, n_ve, 6): internal nodal forces summed over branches."""
-        return h.reshape(h.shape[0], self.n_ve, self.n_branch, 6).sum(axis=2)
+        eta = h.reshape(h.shape[0], self.n_ve, self.n_branch, 3).sum(axis=2)
+        return np.einsum('jab,tjb->tja', self.V, eta)
+
+    def history_selector(self, j):
+        """(6, n_h): internal variables -> summed internal nodal forces of element j (local)."""
+        sel = np.zeros((6, self.n_ve, self.n_branch, 3))
+        sel[:, j, :, :] = self.V[j][:, None, :]
+        return sel.reshape(6, self.size)

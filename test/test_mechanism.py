@@ -160,3 +160,21 @@ def test_output_maps_equal_the_outputs_of_the_propagated_states(preset):
                        atol=1e-9 * np.abs(ref.crank_torque).max())
     assert np.allclose(fast.axial_force, ref.axial_force, rtol=1e-9,
                        atol=1e-12 * np.abs(ref.axial_force).max())
+
+
+def test_banded_stepping_equals_the_dense_maps():
+    """The large-mesh path (band LU per step, sparse outputs, GMRES steady state) against the
+    dense revolution maps on a mesh where both are available."""
+    dense = Simulation(cfg_with())
+    banded = Simulation(cfg_with())
+    banded.MAP_MEMORY_LIMIT = 0          # force the banded path
+    a, b = dense.transient(2), banded.transient(2)
+    for link in ('coupler', 'rocker'):
+        for q in ('w', 'strain'):
+            ref = a.gauges[link][q]
+            assert np.allclose(b.gauges[link][q], ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+    assert np.allclose(b.crank_torque, a.crank_torque, atol=1e-7 * np.abs(a.crank_torque).max())
+    sa, sb = dense.steady_state(), banded.steady_state()
+    ref = sa.gauges['coupler']['w']
+    assert np.max(np.abs(sb.gauges['coupler']['w'] - ref)) < 1e-6 * np.max(np.abs(ref))
+    assert sb.periodicity_residual < 1e-6
