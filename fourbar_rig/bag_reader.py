@@ -80,8 +80,9 @@ def _check_framing(path):
     if head != MAGIC:
         raise BagError(f'{path} is not an MCAP file (no MCAP magic at its start)')
     if size < 16 or tail != MAGIC:
-        raise BagError(f'{path} is truncated: it has no footer, so the recording did not finish '
-                       f'(`fourbar-rig bag recover` keeps everything up to its last complete chunk)')
+        raise BagError(f'{path} is truncated: it has no footer, so the recording did not '
+                       f'finish (`fourbar-rig bag recover` keeps everything up to its last '
+                       f'complete chunk)')
 
 
 @contextmanager

@@ -6,8 +6,9 @@ contents parsed with the ``mcap`` library's record classes, every chunk decompre
 CRC-checked with ``mcap.stream_reader.get_chunk_data_stream``), stops at the first record that
 is incomplete or corrupt, truncates the file there (an incomplete group of message indexes after
 the last chunk is dropped and rebuilt from the chunk: rosbags, for one, skips a chunk without
-them), and appends what ``mcap.writer.Writer.finish`` would have written: DataEnd, schemas, channels, statistics, chunk/attachment/metadata indexes, summary
-offsets, footer and magic. Nothing is copied, so it also works on a full disk.
+them), and appends what ``mcap.writer.Writer.finish`` would have written: DataEnd, schemas,
+channels, statistics, chunk/attachment/metadata indexes, summary offsets, footer and magic.
+Nothing is copied, so it also works on a full disk.
 :func:`recover` does that for every file of a bag and rewrites ``metadata.yaml``.
 """
 import io
@@ -23,7 +24,7 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
 from mcap.stream_reader import get_chunk_data_stream
 
 from fourbar_rig.bag_reader import MAGIC, _SPLIT_INDEX, file_summary, bag_info
-from fourbar_rig.bag_writer import LIBRARY
+from fourbar_rig.bag_writer import LIBRARY, RESERVE_NAME
 from fourbar_rig.bag_yaml import bag_metadata, metadata_yaml
 from fourbar_rig.errors import BagError
 
@@ -270,6 +271,10 @@ def recover(path, ros_distro=None):
             os.path.join(bag_dir, n) for n in sorted(os.listdir(bag_dir)) if n.endswith('.mcap')]
         if not targets:
             raise BagError(f'bag directory {bag_dir} holds no .mcap file to recover')
+    try:
+        os.remove(os.path.join(bag_dir, RESERVE_NAME))    # left by a killed BagWriter
+    except OSError:
+        pass
     results = [finalize_in_place(t) for t in targets]
     listed = [os.path.join(bag_dir, n) for n in members]
     if os.path.isdir(path) and not listed:

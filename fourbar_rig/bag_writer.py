@@ -44,6 +44,8 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
 DEFAULT_CHUNK_SIZE = 768 * 1024     # bytes, libmcap's DefaultChunkSize that rosbag2 uses
 MIN_SPLIT_SIZE = 1024               # bytes, MCAPStorage::get_minimum_split_file_size()
 RIG_METADATA_NAME = 'fourbar_rig'
+RESERVE_NAME = '.fourbar_reserve'   # removed by close(), by a failed write and by recover()
+RESERVE_BYTES = 1 << 20
 # rosbag2 leaves libmcap's 'libmcap <version>'; ours names both writers the same way.
 LIBRARY = f'fourbar_rig {__version__}; mcap-python {mcap.__version__}'
 
@@ -64,11 +66,14 @@ class BagWriter:
         ``ros_distro`` of the metadata; None = ``$ROS_DISTRO`` or '' (as rosbag2).
     metadata_version : {8, 9}
         Version of ``metadata.yaml``; 8 (default) is read by Humble, Jazzy and Kilted alike.
+    reserve_bytes : int
+        Disk space [bytes] held in a hidden file while recording and freed when a write fails
+        for lack of space, so the summary and metadata.yaml can still be written.
     """
 
     def __init__(self, bag_dir, compression='zstd', chunk_size=DEFAULT_CHUNK_SIZE,
                  max_bag_size=0, max_bag_duration_ns=0, ros_distro=None, metadata_version=8,
-                 custom_data=None):
+                 custom_data=None, reserve_bytes=RESERVE_BYTES):
         if compression not in COMPRESSIONS:
             raise BagError(f"compression {compression!r} is not one of {sorted(COMPRESSIONS)}")
         if int(chunk_size) < 1:
@@ -78,6 +83,8 @@ class BagWriter:
                            f'{MIN_SPLIT_SIZE} bytes')
         if int(max_bag_duration_ns) < 0:
             raise BagError(f'max_bag_duration {max_bag_duration_ns} ns must be >= 0')
+        if not 0 <= int(reserve_bytes) <= 64 << 20:
+            raise BagError(f'reserve_bytes {reserve_bytes} must be in [0, {64 << 20}]')
         if metadata_version not in (8, 9):
             raise BagError(f'metadata_version {metadata_version} must be 8 or 9')
         self.bag_dir = os.path.abspath(bag_dir)
@@ -95,6 +102,8 @@ class BagWriter:
         self._rig = {}
         self._failed = None
         self._closed = False
+        self.reserve_bytes = int(reserve_bytes)
+        self._reserve = os.path.join(self.bag_dir, RESERVE_NAME)
         self._make_dir()
         self._open_file()
 
@@ -167,11 +176,12 @@ class BagWriter:
             self._topics[topic]['count'] += 1
 
     def add_rig_metadata(self, data):
-        """Merge ``data`` (str -> str) into the ``fourbar_rig`` MCAP metadata record, write it now."""
+        """Merge ``data`` (str -> str) into the ``fourbar_rig`` metadata record; write it now."""
         bad = {k: v for k, v in dict(data).items()
                if not isinstance(k, str) or not isinstance(v, str)}
         if bad:
-            raise BagError(f'rig metadata must map str to str; bad entries: {sorted(map(repr, bad))}')
+            raise BagError(f'rig metadata must map str to str; bad entries: '
+                           f'{sorted(map(repr, bad))}')
         with self._lock:
             self._check_open()
             self._rig.update(data)
@@ -192,6 +202,7 @@ class BagWriter:
                 self._guard(self._finish_file)
             self._closed = True
             self._write_metadata_yaml()
+            self._free_reserve()
 
     def __enter__(self):
         return self
@@ -210,11 +221,14 @@ class BagWriter:
             if os.path.isdir(self.bag_dir) and os.listdir(self.bag_dir):
                 raise BagError(f'bag directory {self.bag_dir} already exists and is not empty')
             os.makedirs(self.bag_dir, exist_ok=True)
-            probe = os.path.join(self.bag_dir, '.write_test')
-            with open(probe, 'wb'):
-                pass
-            os.remove(probe)
+            with open(self._reserve, 'wb') as f:    # also proves the directory writable
+                if self.reserve_bytes:
+                    os.posix_fallocate(f.fileno(), 0, self.reserve_bytes)
         except OSError as exc:
+            self._free_reserve()     # a failed fallocate may leave blocks allocated
+            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise BagError(f'no room for a bag in {self.bag_dir}: less than '
+                               f'{self.reserve_bytes} bytes free') from None
             raise BagError(f'cannot create bag directory {self.bag_dir}: {exc.strerror}') from None
         self._closed_bytes = 0
 
@@ -276,6 +290,12 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f'cannot write {path}: {exc.strerror}') from None
 
+    def _free_reserve(self):
+        try:
+            os.remove(self._reserve)
+        except OSError:
+            pass
+
     def _check_open(self):
         if self._failed is not None:
             raise BagError(f'bag {self.bag_dir} stopped after a failed write: {self._failed}')
@@ -294,6 +314,7 @@ class BagWriter:
         self._failed = cause.strerror or str(cause)
         self._sink.close()
         self._closed = True
+        self._free_reserve()
         what = 'the disk is full' if cause.errno in (errno.ENOSPC, errno.EDQUOT) else self._failed
         try:
             kept = recover(self.bag_dir, ros_distro=self.ros_distro)['message_count']

@@ -178,9 +178,10 @@ def build_parser():
     return p
 
 
+from .bag_cli import register as _register_bag  # noqa: E402
 from .material_cli import register as _register_material  # noqa: E402
 
-_EXTENSIONS = [_register_material]
+_EXTENSIONS = [_register_material, _register_bag]
 
 
 def main(argv=None):

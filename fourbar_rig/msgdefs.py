@@ -1,7 +1,8 @@
-"""ROS 2 message definitions as rosbag2 stores them, read from the ``.msg`` files of an ament prefix.
+"""ROS 2 message definitions as rosbag2 stores them, from the ``.msg`` files of an ament prefix.
 
 ROS-free: only the files under ``<prefix>/share/<pkg>/msg/`` are read, never a Python message
-class. The full text of a type follows rosbag2_cpp's ``LocalMessageDefinitionSource::get_full_text``
+class. The full text of a type follows rosbag2_cpp's
+``LocalMessageDefinitionSource::get_full_text``
 (rosbag2 ``rosbag2_cpp/src/rosbag2_cpp/message_definitions/local_message_definition_source.cpp``):
 
 * the type's own ``.msg`` file, byte for byte;
@@ -60,7 +61,8 @@ def _share_dir(package):
     candidates = []
     for prefix in ament_prefixes():
         share = os.path.join(prefix, 'share', package)
-        marker = os.path.join(prefix, 'share', 'ament_index', 'resource_index', 'packages', package)
+        marker = os.path.join(prefix, 'share', 'ament_index', 'resource_index', 'packages',
+                              package)
         if os.path.isfile(marker):
             return share
         if os.path.isdir(share):
@@ -166,7 +168,7 @@ def type_hash(type_name):
 
 @lru_cache(maxsize=None)
 def first_field_is_header(type_name):
-    """True when the first field of ``type_name`` is a ``std_msgs/Header`` (stamp at CDR offset 4)."""
+    """True when the first field of ``type_name`` is a ``std_msgs/Header`` (stamp at offset 4)."""
     try:
         text, package = _read_interface(type_name, '.msg')
     except BagError:

@@ -10,7 +10,7 @@ from fourbar_rig.bag_reader import bag_info, iter_bag_messages
 from fourbar_rig.bag_yaml import DEFAULT_QOS
 from fourbar_rig.errors import BagError
 
-__all__ = ['PlaybackClock', 'iter_timed', 'playback_qos', 'check_rate']
+__all__ = ['PlaybackClock', 'iter_timed', 'playback_qos', 'check_rate', 'topics_to_play']
 
 _NS = 1_000_000_000
 

@@ -6,14 +6,13 @@ rclpy (checked below). Every read-back counts what it iterates.
 import errno
 import os
 import re
-import shutil
 import subprocess
 import sys
 
 import pytest
 import yaml
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import breakup_chunk
 from mcap.records import Chunk, Message
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message, serialize_message
@@ -195,6 +194,7 @@ def test_round_trip_mcap_and_rosbags(tmp_path, compression):
     assert {c.compression for c in summary.chunk_indexes} == {'' if compression == 'none'
                                                               else compression}
     assert len(summary.chunk_indexes) > 3 and summary.statistics.message_count == 1206
+    assert sorted(os.listdir(bag)) == ['metadata.yaml', 'run_0.mcap']
     channels = {c.topic: c for c in summary.channels.values()}
     assert all(c.message_encoding == 'cdr' for c in channels.values())
     qos = yaml.safe_load(channels['/fourbar/rig_config'].metadata['offered_qos_profiles'])
@@ -433,6 +433,7 @@ def test_full_disk_stops_cleanly_keeping_what_was_written(tmp_path, monkeypatch)
                 w.write('/fourbar/joint_states', data, T0 + k, T0 + k)
                 sent.append(data)
     monkeypatch.undo()
+    assert not (bag / '.fourbar_reserve').exists()      # freed for the summary
     got = read_mcap(bag)
     assert 10 < len(got) < len(sent)
     assert [g[3] for g in got] == sent[:len(got)]
@@ -450,6 +451,16 @@ def test_unwritable_or_occupied_output_is_an_error_at_once(tmp_path):
         BagWriter(str(tmp_path / 'full'))
     with pytest.raises(BagError, match='compression'):
         BagWriter(str(tmp_path / 'z'), compression='gzip')
+
+
+
+def test_no_room_at_start_is_an_error_at_once(tmp_path, monkeypatch):
+    def full(fd, offset, length):      # never exhaust the real disk: fake its answer
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(os, 'posix_fallocate', full)
+    with pytest.raises(BagError, match='no room for a bag'):
+        BagWriter(str(tmp_path / 'big'))
+    assert os.listdir(tmp_path / 'big') == []
 
 
 def test_cdr_peeks_match_the_serializer():

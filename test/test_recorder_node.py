@@ -153,14 +153,14 @@ def assert_prefix(bag, pub, complete):
     return ks
 
 
-def start_recorder(bag, *params):
+def start_recorder(bag, *params, preexec_fn=None):
     args = [sys.executable, '-m', 'fourbar_rig.nodes.recorder_node', '--ros-args',
             '-p', f'output_dir:={bag}', '-p', 'array_stamp_index:=0',
             '-p', 'discovery_period_s:=0.2', '-p', 'report_period_s:=0.0']
     for p in params:
         args += ['-p', p]
     return subprocess.Popen(args, env=ENV, cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True, preexec_fn=preexec_fn)
 
 
 def stop(proc, sig=signal.SIGINT, timeout_s=15):
@@ -299,6 +299,37 @@ def test_sigkill_then_recover_keeps_every_complete_chunk(context, tmp_path):
     assert result['message_count'] == complete
     ks = assert_prefix(bag, pub, complete=False)
     assert sum(len(v) for v in ks.values()) + 1 == complete     # + the rig_config message
+
+
+def test_file_size_limit_stops_cleanly_keeping_what_was_written(context, tmp_path):
+    """A write that fails (here: EFBIG from RLIMIT_FSIZE, as a full disk gives ENOSPC) stops
+    the recording with exit code 1; what reached the file is kept (recover adds the summary
+    when even that did not fit)."""
+    import resource
+    limit = 1_100_000          # bytes per file; the 1 MiB space reserve still fits
+
+    def limit_file_size():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    bag = tmp_path / 'limited'
+    pub = RigPublisher(context)
+    proc = start_recorder(bag, 'compression:=none', 'chunk_size:=16384',
+                          preexec_fn=limit_file_size)
+    try:
+        assert pub.wait_for_recorder(), 'recorder never subscribed'
+        pub.start()
+        pub.join()
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+        pub.close()
+    assert proc.returncode == 1, out
+    assert 'recording stopped' in out and 'Traceback' not in out, out
+    assert os.path.getsize(bag / 'limited_0.mcap') <= limit
+    recover(bag)                  # no-op when the summary fitted
+    ks = assert_prefix(bag, pub, complete=False)
+    assert 1000 < len(ks['/fourbar/joint_states']) < N
 
 
 def test_bad_parameters_fail_at_once_with_one_line(tmp_path):
