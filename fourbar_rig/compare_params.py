@@ -26,6 +26,7 @@ from fourbar_rig.comparison_report import json_safe
 from fourbar_rig.comparison_state import LINKS
 from fourbar_rig.config import load_config
 from fourbar_rig.errors import ConfigError, DataError
+from fourbar_rig.message_fields import parse_field
 from fourbar_rig.reference_trace import QUANTITIES, ModelReference, StreamReference
 
 __all__ = ['COMPARE_DEFAULTS', 'SCORE_FIELDS', 'SCORE_METRICS', 'validate_compare_params',
@@ -55,7 +56,7 @@ COMPARE_DEFAULTS = {
     'speed_resolution_rpm': 0.1,      # [rpm] speed rounding of the model cache
     'stall_revolutions': 3.0,         # [revolutions] one stream ahead of the other -> warning
     'no_data_timeout_s': 2.0,         # [s] wall clock without any message -> status 'no data'
-    'process_period_s': 0.1,          # [s] timer that scores complete revolutions
+    'process_period_s': 0.05,         # [s] timer: take queued inputs, score complete revolutions
     'status_period_s': 1.0,           # [s] ~/status publication and summary check
     'summary_period_s': 10.0,         # [s] summary log line, 0 = only at exit
     'qos_depth': 5000,                # [messages] subscription history
@@ -63,6 +64,8 @@ COMPARE_DEFAULTS = {
     'report_on_exit': True,
     'max_scores': 10000,              # per-revolution scores kept for the report
 }
+_FIELDS = ('time_field', 'coupler_field', 'rocker_field', 'trigger_field', 'ideal_time_field',
+           'ideal_coupler_field', 'ideal_rocker_field')
 _CHOICES = {'reference': ('model', 'ideal_topic'), 'quantity': tuple(QUANTITIES)}
 SCORE_METRICS = ('iso_rating', 'sprague_geers_m', 'sprague_geers_p', 'sprague_geers_c',
                  'nrmse_rms', 'pearson_r', 'phase_lag_deg', 'peak_to_peak_error_rel')
@@ -110,12 +113,21 @@ def validate_compare_params(params):
         raise ConfigError(f'parameter speed_tolerance={p["speed_tolerance"]} must be in (0, 1)')
     if p['stall_revolutions'] <= 1:
         raise ConfigError(f'parameter stall_revolutions={p["stall_revolutions"]} must be > 1')
+    for key in _FIELDS:
+        try:
+            parse_field(p[key])
+        except DataError as exc:
+            raise ConfigError(f'parameter {key}={p[key]!r}: {exc}') from None
+    for key in ('gauges_topic', 'trigger_topic', 'ideal_topic'):
+        if not p[key].startswith('/'):
+            raise ConfigError(f'parameter {key}={p[key]!r} must be an absolute topic name')
     return p
 
 
 def build_engine(p):
-    """(Comparison, InputMap, RigConfig) from validated parameters; warms the model cache at
-    the configured speed so the first revolution does not wait for a simulation."""
+    """(Comparison, InputMap, RigConfig) from validated parameters. The model cache is warmed
+    at the configured speed and one resolution step either side (the speeds the first
+    revolutions' mean lands on), so the node does not stall ~0.35 s a speed while data pour in."""
     cfg = load_config(p['rig_config'])
     try:
         imap = InputMap(**{k: p[k] for k in InputMap.__dataclass_fields__})
@@ -123,7 +135,8 @@ def build_engine(p):
         raise ConfigError(f'parameter {exc}') from None
     if p['reference'] == 'model':
         ref = ModelReference(cfg, p['quantity'], p['n_grid'], p['speed_resolution_rpm'])
-        ref.at(cfg.rpm)
+        for step in (0, -1, 1):
+            ref.at(cfg.rpm + step * p['speed_resolution_rpm'])
     else:
         ref = StreamReference(f'ideal channels on {p["ideal_topic"]}')
     comp = Comparison(ref, quantity=p['quantity'], n_grid=p['n_grid'], nominal_rpm=cfg.rpm,

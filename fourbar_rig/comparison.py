@@ -12,14 +12,14 @@ the same data give the same scores, because every decision depends on the data a
   :mod:`fourbar_rig.revolutions`, applied causally).
 * A usable interval is resampled onto the crank-angle grid by ``revolutions.cut_revolutions``
   once samples cover it; one with a sample spacing over GAP_FACTOR (5) times the median
-  spacing (lost messages) is skipped as 'sample gap'. A link whose samples in it are not all finite, or are constant (a
-  channel that stopped), is left out of that link's average, with one warning when it stops
-  and one when it resumes.
+  spacing (lost messages) is skipped as 'sample gap'. A link whose samples in it are not all
+  finite, or are constant (a channel that stopped), is left out of that link's average, with
+  one warning when it stops and one when it resumes.
 * The synchronous average and its spread are running (Welford's update: mean, sum of squared
   deviations), so memory does not grow with the run; the spread is the sample standard
   deviation over revolutions (ddof = 1).
 * The measured speed is 60 / mean(accepted periods) [rpm]. The simulated trace comes from the
-  reference at that speed (`fourbar_rig.reference`: the model's steady state cached per
+  reference at that speed (`fourbar_rig.reference_trace`: the model's steady state cached per
   rounded speed, another recording's average, or a second sample stream cut at the same
   triggers). A measured speed off the configuration's by more than ``speed_tolerance``
   (fraction) is a warning, as are triggers or samples that stop while the other stream goes
@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fourbar_rig.comparison_state import LINKS, SampleBuffer, Welford, classify_interval
+from fourbar_rig.comparison_state import (LINKS, LOOKAHEAD, WINDOW, Problem, RevolutionScore,
+                                         SampleBuffer, Welford, classify_interval)
 from fourbar_rig.errors import DataError, FourbarError
 from fourbar_rig.metrics import compare_traces
 from fourbar_rig.reference_trace import StreamReference
@@ -44,34 +45,7 @@ __all__ = ['Comparison', 'RevolutionScore', 'Problem', 'LINKS']
 
 MAX_WARNINGS = 200        # warning events kept (all are counted)
 GAP_FACTOR = 5.0          # a sample spacing this many times the median is a gap [-]
-
-
-@dataclass(frozen=True)
-class Problem:
-    """A problem found in the data: ``code`` (e.g. 'missing_trigger'), ``message``, ``t_s`` [s]."""
-
-    code: str
-    message: str
-    t_s: float = float('nan')
-
-
-@dataclass
-class RevolutionScore:
-    """One accepted revolution: ``index`` (ordinal of its opening trigger), ``start_s`` [s],
-    ``period_s`` [s], ``rpm`` [rpm] of the revolution, ``mean_rpm`` [rpm] of all so far,
-    ``reference_rpm`` [rpm] of the trace it was scored against; per link ``used`` (bool),
-    ``revolution`` and ``average`` (metrics dicts of `compare_traces`, or None), ``n_average``."""
-
-    index: int
-    start_s: float
-    period_s: float
-    rpm: float
-    mean_rpm: float
-    reference_rpm: float
-    used: dict
-    revolution: dict
-    average: dict
-    n_average: dict
+KEEP_UNTRIGGERED_S = 10.0  # samples kept without any trigger or nominal speed [s]
 
 
 @dataclass
@@ -83,7 +57,7 @@ class _Stream:
 class Comparison:
     """Measured against reference, incrementally (see the module docstring).
 
-    reference : `fourbar_rig.reference` ModelReference, FixedReference or StreamReference, or
+    reference : `fourbar_rig.reference_trace` ModelReference, FixedReference or StreamReference, or
         None (average only, no scores); quantity : 'strain' [1], 'w_rel' or 'w' [m];
     n_grid : grid points a revolution; nominal_rpm : the configuration's speed [rpm] (None: no
     speed check); speed_tolerance : allowed |measured / nominal - 1| [-];
@@ -109,13 +83,15 @@ class Comparison:
             self._streams['reference'] = _Stream()
             self._ref_avg = Welford((self.grid.size, 2))
         self.average = Welford((self.grid.size, 2))
-        self._trig, self._k = [], 0
+        self._trig, self._k, self._trig0 = [], 0, 0
         self._periods_sum, self._n_periods = 0.0, 0
         self.skipped, self.scores = [], deque(maxlen=max_scores)
         self.warnings, self.warning_counts = deque(maxlen=MAX_WARNINGS), {}
         self._flags = set()
         self.last_score = None
         self.n_scored = 0
+        self.n_samples = {name: 0 for name in self._streams}   # samples taken, per stream
+        self.n_triggers = 0
 
     # ------------------------------------------------------------------ input
     def add_samples(self, t_s, values, stream='measured'):
@@ -128,6 +104,7 @@ class Comparison:
             raise DataError(f'stream {stream!r}: this comparison takes '
                             f'{sorted(self._streams)}')
         dropped = self._streams[stream].buffer.append(t_s, values)
+        self.n_samples[stream] += int(np.asarray(t_s).size) - dropped
         if dropped:
             self.warn('time_not_increasing', f'{dropped} {stream} sample(s) not later than the '
                        f'previous one were dropped', float(np.asarray(t_s).ravel()[0]))
@@ -140,6 +117,7 @@ class Comparison:
                 dropped += 1
                 continue
             self._trig.append(float(t))
+            self.n_triggers += 1
         if dropped:
             self.warn('trigger_not_increasing', f'{dropped} trigger instant(s) not later than '
                        f'the previous one (or not finite) were dropped')
@@ -190,7 +168,7 @@ class Comparison:
                        for buf in bufs):
                     reason = 'outside the record'
             if reason is None:
-                score = self._revolution(k, a, b)
+                score = self._revolution(self._trig0 + k, a, b)
                 if score is not None:
                     out.append(score)
             else:
@@ -198,8 +176,27 @@ class Comparison:
             self._k += 1
             for s in self._streams.values():
                 s.buffer.trim_before(b)
+        self._forget()
         self._check_stall(final)
         return out
+
+    def _forget(self):
+        """Bound the memory of an endless run: drop old trigger instants (keeping the median
+        window), and while every interval is decided, samples older than 2 max_ratio typical
+        periods before the newest (an interval that long is a missing trigger anyway)."""
+        drop = self._k - (WINDOW + LOOKAHEAD + 2)
+        if drop > 500:
+            del self._trig[:drop]
+            self._k -= drop
+            self._trig0 += drop
+        if self._k < len(self._trig) - 1:
+            return
+        period = self._typical_period()
+        keep = 2.0 * self.ratios[1] * period if np.isfinite(period) else KEEP_UNTRIGGERED_S
+        for s in self._streams.values():
+            last = s.buffer.last_t
+            if last is not None and (not self._trig or last - self._trig[-1] > keep):
+                s.buffer.trim_before(last - keep)
 
     def finish(self):
         """Decide the remaining intervals with what there is; returns their scores."""

@@ -30,7 +30,7 @@ import yaml
 
 from fourbar_rig.bag_reader import MAGIC, bag_info, iter_bag_messages
 from fourbar_rig.errors import BagError, DataError
-from fourbar_rig.message_fields import extract, parse_field
+from fourbar_rig.message_fields import compile_field
 from fourbar_rig.reference_trace import QUANTITIES
 
 __all__ = ['MeasuredRecord', 'InputMap', 'read_csv', 'read_mcap', 'read_measured', 'feed',
@@ -80,9 +80,14 @@ class InputMap:
     scale: float = 1.0            # measured value [quantity unit] = scale * field value
 
     def __post_init__(self):
+        readers = {}
         for name in ('time_field', 'coupler_field', 'rocker_field', 'trigger_field',
                      'ideal_time_field', 'ideal_coupler_field', 'ideal_rocker_field'):
-            parse_field(getattr(self, name))
+            try:
+                readers[name] = compile_field(getattr(self, name))
+            except DataError as exc:
+                raise DataError(f'{name}: {exc}') from None
+        object.__setattr__(self, '_readers', readers)
         for name in ('gauges_topic', 'trigger_topic', 'ideal_topic'):
             if not str(getattr(self, name)).startswith('/'):
                 raise DataError(f'{name} = {getattr(self, name)!r} must be an absolute topic '
@@ -90,18 +95,28 @@ class InputMap:
         if not (np.isfinite(self.scale) and self.scale != 0):
             raise DataError(f'scale = {self.scale!r} must be a finite, non-zero factor')
 
-    def samples(self, msg, log_time_s, ideal=False):
-        """(t (k,) [s], values (k, 2)) of one gauge message."""
+    def sample_lists(self, msg, log_time_s, ideal=False):
+        """(times [s], coupler, rocker) of one gauge message as equal-length lists of floats
+        (values times ``scale`` for the measured channels)."""
+        rd = self._readers
         p = ('ideal_time_field', 'ideal_coupler_field', 'ideal_rocker_field') if ideal else \
             ('time_field', 'coupler_field', 'rocker_field')
-        t, c, r = (extract(msg, getattr(self, f), log_time_s) for f in p)
-        if not t.size == c.size == r.size:
-            raise DataError(f'{p[0]}, {p[1]}, {p[2]} give {t.size}, {c.size}, {r.size} values in '
-                            f'one message; they must match')
-        return t, np.column_stack([c, r]) * (1.0 if ideal else self.scale)
+        t, c, r = rd[p[0]](msg, log_time_s), rd[p[1]](msg, log_time_s), rd[p[2]](msg, log_time_s)
+        if not len(t) == len(c) == len(r):
+            raise DataError(f'{p[0]}, {p[1]}, {p[2]} give {len(t)}, {len(c)}, {len(r)} values '
+                            f'in one message; they must match')
+        if not ideal and self.scale != 1.0:
+            c, r = [x * self.scale for x in c], [x * self.scale for x in r]
+        return t, c, r
+
+    def samples(self, msg, log_time_s, ideal=False):
+        """(t (k,) [s], values (k, 2)) of one gauge message."""
+        t, c, r = self.sample_lists(msg, log_time_s, ideal)
+        return np.asarray(t, dtype=float), np.column_stack([c, r]).reshape(len(t), 2)
 
     def triggers(self, msg, log_time_s):
-        return extract(msg, self.trigger_field, log_time_s)
+        """Trigger instants [s] in one trigger message, as a list of floats."""
+        return self._readers['trigger_field'](msg, log_time_s)
 
 
 def pulse_edges(t_s, level):
@@ -215,32 +230,30 @@ def read_mcap(path, input_map=None, with_reference=False):
     if absent:
         raise BagError(f'{info["path"]} has no topic {", ".join(absent)}; it has '
                        f'{sorted(info["topics"])} (set the topic names to match)')
-    ts, vs, trig, rts, rvs = [], [], [], [], []
+    cols = {'m': ([], [], []), 'r': ([], [], [])}
+    trig = []
     for msg in iter_bag_messages(path, wanted, decode=True):
         log_s = msg.log_time_ns * 1e-9
         try:
             if msg.topic == m.trigger_topic:
-                trig.append(m.triggers(msg.data, log_s))
-            if msg.topic == m.gauges_topic:
-                t, v = m.samples(msg.data, log_s)
-                ts.append(t)
-                vs.append(v)
-            if with_reference and msg.topic == m.ideal_topic:
-                t, v = m.samples(msg.data, log_s, ideal=True)
-                rts.append(t)
-                rvs.append(v)
+                trig += m.triggers(msg.data, log_s)
+            for key, topic, ideal in (('m', m.gauges_topic, False), ('r', m.ideal_topic, True)):
+                if msg.topic == topic and (with_reference or not ideal):
+                    for acc, vals in zip(cols[key], m.sample_lists(msg.data, log_s, ideal)):
+                        acc += vals
         except DataError as exc:
             raise DataError(f'{info["path"]}: {msg.topic} ({msg.type}): {exc}') from None
-    if not ts:
+    if not cols['m'][0]:
         raise DataError(f'{info["path"]}: no message on {m.gauges_topic}')
     rec_name = _config_name(info['rig_metadata'].get('rig_config', ''))
-    rec = MeasuredRecord(np.concatenate(ts), np.concatenate(vs),
-                         np.concatenate(trig) if trig else np.empty(0), None, info['path'],
-                         config_name=rec_name)
+    t, c, r = cols['m']
+    rec = MeasuredRecord(np.asarray(t, float), np.column_stack([c, r]).reshape(len(t), 2),
+                         np.asarray(trig, float), None, info['path'], config_name=rec_name)
     if with_reference:
-        if not rts:
+        t, c, r = cols['r']
+        if not t:
             raise DataError(f'{info["path"]}: no message on {m.ideal_topic}')
-        rec.ref_t_s, rec.ref_values = np.concatenate(rts), np.concatenate(rvs)
+        rec.ref_t_s, rec.ref_values = np.asarray(t, float), np.column_stack([c, r])
     return rec
 
 

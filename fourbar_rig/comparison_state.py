@@ -8,15 +8,46 @@
 * :func:`classify_interval` judges one trigger interval causally (module docstring of
   :mod:`fourbar_rig.comparison`).
 """
+from dataclasses import dataclass
+
 import numpy as np
 
 from fourbar_rig.errors import DataError
 
-__all__ = ['LINKS', 'SampleBuffer', 'Welford', 'classify_interval', 'LOOKAHEAD', 'WINDOW']
+__all__ = ['LINKS', 'Problem', 'RevolutionScore', 'SampleBuffer', 'Welford', 'classify_interval',
+           'LOOKAHEAD', 'WINDOW']
 
 LINKS = ('coupler', 'rocker')
 LOOKAHEAD = 2         # trigger intervals known beyond the one judged [-]
 WINDOW = 21           # intervals in the median a trigger interval is judged against [-]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A problem found in the data: ``code`` (e.g. 'missing_trigger'), ``message``, ``t_s`` [s]."""
+
+    code: str
+    message: str
+    t_s: float = float('nan')
+
+
+@dataclass
+class RevolutionScore:
+    """One accepted revolution: ``index`` (ordinal of its opening trigger), ``start_s`` [s],
+    ``period_s`` [s], ``rpm`` [rpm] of the revolution, ``mean_rpm`` [rpm] of all so far,
+    ``reference_rpm`` [rpm] of the trace it was scored against; per link ``used`` (bool),
+    ``revolution`` and ``average`` (metrics dicts of `compare_traces`, or None), ``n_average``."""
+
+    index: int
+    start_s: float
+    period_s: float
+    rpm: float
+    mean_rpm: float
+    reference_rpm: float
+    used: dict
+    revolution: dict
+    average: dict
+    n_average: dict
 
 
 class SampleBuffer:

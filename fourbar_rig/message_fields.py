@@ -19,7 +19,8 @@ rig publishes, so which field holds what is a parameter, written as a *field pat
 ``@log_time``          the message's log (receive) time [s], for messages that carry no time
 =====================  ==========================================================================
 
-:func:`extract` returns a 1-D float array (one entry per sample the message carries). Every
+:func:`compile_field` turns a path into a fast reader returning a list of floats (one per
+sample the message carries), :func:`extract` reads once into an array. Every
 problem is a :class:`fourbar_rig.errors.DataError` naming the path and what the message has.
 """
 import re
@@ -29,7 +30,7 @@ import numpy as np
 
 from fourbar_rig.errors import DataError
 
-__all__ = ['FieldPath', 'parse_field', 'extract', 'LOG_TIME']
+__all__ = ['FieldPath', 'parse_field', 'compile_field', 'extract', 'LOG_TIME']
 
 LOG_TIME = '@log_time'
 _PATH = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)'
@@ -80,29 +81,32 @@ def _as_seconds(value):
     return value
 
 
-def _walk(msg, attrs, path):
-    obj = msg
-    for i, a in enumerate(attrs):
-        try:
-            obj = getattr(obj, a)
-        except AttributeError:
-            have = sorted(k for k in dir(obj) if not k.startswith('_'))[:12]
-            raise DataError(f'field path {path.text!r}: {type(obj).__name__} has no field '
-                            f'{".".join(attrs[:i + 1])!r} (fields: {", ".join(have)})') from None
-    return obj
+def _walker(path, attrs):
+    def walk(msg):
+        obj = msg
+        for i, a in enumerate(attrs):
+            try:
+                obj = getattr(obj, a)
+            except AttributeError:
+                have = sorted(k for k in dir(obj) if not k.startswith('_'))[:12]
+                raise DataError(f'field path {path.text!r}: {type(obj).__name__} has no field '
+                                f'{".".join(attrs[:i + 1])!r} (fields: {", ".join(have)})'
+                                ) from None
+        return obj
+    return walk
 
 
-def _array(obj, path):
+def _floats(obj, path):
     try:
-        arr = np.asarray([_as_seconds(v) for v in obj] if not isinstance(obj, np.ndarray)
-                         else obj, dtype=float)
+        if isinstance(obj, np.ndarray):
+            return obj.astype(float).ravel().tolist()
+        return [float(_as_seconds(v)) for v in obj]
     except (TypeError, ValueError):
         raise DataError(f'field path {path.text!r}: {type(obj).__name__} is not a numeric '
                         f'array') from None
-    return arr.ravel()
 
 
-def _column(msg, path, arr):
+def _column(msg, path, values):
     layout = getattr(msg, 'layout', None)
     dims = list(getattr(layout, 'dim', []) or [])
     if len(dims) != 2:
@@ -110,6 +114,7 @@ def _column(msg, path, arr):
                         f'(dim = [samples, columns]); the message has {len(dims)} dims')
     rows, cols = int(dims[0].size), int(dims[1].size)
     offset = int(getattr(layout, 'data_offset', 0))
+    arr = np.asarray(values, dtype=float).ravel()
     if arr.size < offset + rows * cols:
         raise DataError(f'field path {path.text!r}: layout says {rows} x {cols} from offset '
                         f'{offset}, but data has {arr.size} elements')
@@ -122,7 +127,62 @@ def _column(msg, path, arr):
         col = names.index(col)
     if not -cols <= col < cols:
         raise DataError(f'field path {path.text!r}: column {col} out of range for {cols} columns')
-    return arr[offset:offset + rows * cols].reshape(rows, cols)[:, col]
+    return arr[offset:offset + rows * cols].reshape(rows, cols)[:, col].tolist()
+
+
+def compile_field(path):
+    """A function (msg, log_time_s) -> list of floats for the field path ``path``.
+
+    Built once per path, so reading a message costs a few attribute look-ups (a name lookup
+    is cached while the message's name list stays the same).
+    """
+    path = parse_field(path)
+    if path.kind == 'log_time':
+        def read(msg, log_time_s=None):
+            if log_time_s is None:
+                raise DataError(f'field path {LOG_TIME} needs the message log time')
+            return [float(log_time_s)]
+        return read
+    walk = _walker(path, path.attrs)
+    if path.kind == 'scalar':
+        def read(msg, log_time_s=None):
+            value = _as_seconds(walk(msg))
+            if isinstance(value, (float, int)) and not isinstance(value, bool):
+                return [float(value)]
+            if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+                raise DataError(f'field path {path.text!r}: {type(value).__name__} is not a '
+                                f'number')
+            return _floats(value, path)
+        return read
+    if path.kind == 'all':
+        return lambda msg, log_time_s=None: _floats(walk(msg), path)
+    if path.kind == 'column':
+        return lambda msg, log_time_s=None: _column(msg, path, walk(msg))
+    names_of = _walker(path, path.attrs[:-1] + ('name',))
+    cache = {'names': None, 'index': None}
+
+    def read(msg, log_time_s=None):
+        seq = walk(msg)
+        if path.kind == 'name':
+            names = names_of(msg)
+            if names != cache['names']:
+                names = list(names)
+                if path.arg not in names:
+                    raise DataError(f'field path {path.text!r}: {path.arg!r} is not in the '
+                                    f"message's name list {names}")
+                cache['names'], cache['index'] = names, names.index(path.arg)
+            idx = cache['index']
+        else:
+            idx = path.arg
+        try:
+            return [float(seq[idx])]
+        except IndexError:
+            raise DataError(f'field path {path.text!r}: index {idx} out of range for '
+                            f'{len(seq)} elements') from None
+        except (TypeError, ValueError):
+            raise DataError(f'field path {path.text!r}: {type(seq).__name__} element is not '
+                            f'a number') from None
+    return read
 
 
 def extract(msg, path, log_time_s=None):
@@ -130,36 +190,4 @@ def extract(msg, path, log_time_s=None):
 
     log_time_s : float  the message's log/receive time [s], returned for ``@log_time``.
     """
-    path = parse_field(path)
-    if path.kind == 'log_time':
-        if log_time_s is None:
-            raise DataError(f'field path {LOG_TIME} needs the message log time')
-        return np.array([float(log_time_s)])
-    obj = _walk(msg, path.attrs, path)
-    if path.kind == 'scalar':
-        value = _as_seconds(obj)
-        if isinstance(value, (list, tuple, np.ndarray)) or hasattr(value, '__array__'):
-            return _array(value, path)
-        try:
-            return np.array([float(value)])
-        except (TypeError, ValueError):
-            raise DataError(f'field path {path.text!r}: {type(value).__name__} is not a '
-                            f'number') from None
-    arr = _array(obj, path)
-    if path.kind == 'all':
-        return arr
-    if path.kind == 'column':
-        return _column(msg, path, arr)
-    if path.kind == 'name':
-        names = list(_walk(msg, path.attrs[:-1] + ('name',), path)) if len(path.attrs) > 1 \
-            else list(getattr(msg, 'name', None) or [])
-        if path.arg not in names:
-            raise DataError(f'field path {path.text!r}: {path.arg!r} is not in the message\'s '
-                            f'name list {names}')
-        idx = names.index(path.arg)
-    else:
-        idx = path.arg
-    if not -arr.size <= idx < arr.size:
-        raise DataError(f'field path {path.text!r}: index {idx} out of range for '
-                        f'{arr.size} elements')
-    return arr[idx:idx + 1] if idx >= 0 else arr[idx:][:1]
+    return np.asarray(compile_field(path)(msg, log_time_s), dtype=float)

@@ -7,6 +7,12 @@ Subscriptions (names, types and field paths are parameters, defaults in
 ``~/write_report`` std_msgs/Empty, which writes the report now (std_srvs is not installed in
 the Kilted wheels, so no Trigger service).
 
+The input subscriptions (reliable, keep-last ``qos_depth``) sit on a companion node
+``<name>_inputs`` that no executor spins: every ``process_period_s`` a timer takes all their
+queued messages at once with the call rclpy's executor itself uses (~40 us a message against
+~290 us through the executor, measured by bench/bench_compare.py), so one process keeps up with
+the rig's 2751 samples a second on two topics.
+
 Publications: ``~/revolution_scores`` std_msgs/String (JSON, every metric, one message a
 revolution), ``~/scores`` std_msgs/Float64MultiArray (the plottable fields of
 :data:`fourbar_rig.compare_params.SCORE_FIELDS`), ``~/status`` std_msgs/String (JSON, transient
@@ -21,6 +27,7 @@ An unknown ``-p`` name or a bad value is one error line and exit code 2.
 import sys
 import time
 
+import numpy as np
 import rclpy
 import rclpy.exceptions
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -54,19 +61,24 @@ class CompareNode(Node):
         self.add_on_set_parameters_callback(self._refuse_change)
         self.read_errors, self.reports_written, self.last_report = 0, 0, None
         self._bad_topics, self._last_msg, self._state = set(), None, 'waiting'
+        self._pending = {name: ([], [], []) for name in self.comparison.n_samples}
         depth = p['qos_depth']
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                          reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(classes['gauges_type'], p['gauges_topic'],
-                                 lambda m: self._on_gauges(m, False), qos)
-        self.create_subscription(classes['trigger_type'], p['trigger_topic'],
-                                 self._on_trigger, qos)
+        # The inputs live on a companion node that no executor spins: the process timer takes
+        # their queued messages in bulk (see _drain), as rclpy's executor would one by one.
+        self._inputs_node = Node(f'{node_name}_inputs', context=self.context,
+                                 start_parameter_services=False)
+        inputs = [(classes['gauges_type'], p['gauges_topic'], lambda m: self._on_gauges(m, False))]
         if p['reference'] == 'ideal_topic':
-            self.create_subscription(classes['ideal_type'], p['ideal_topic'],
-                                     lambda m: self._on_gauges(m, True), qos)
+            inputs.append((classes['ideal_type'], p['ideal_topic'],
+                           lambda m: self._on_gauges(m, True)))
+        inputs.append((classes['trigger_type'], p['trigger_topic'], self._on_trigger))
+        self._drainable = [(self._inputs_node.create_subscription(cls, topic, cb, qos), cb)
+                           for cls, topic, cb in inputs]
         self.create_subscription(Empty, '~/write_report', lambda _: self.write_report(), 10)
         self._pub_json = self.create_publisher(String, '~/revolution_scores', 100)
         self._pub_vec = self.create_publisher(Float64MultiArray, '~/scores', 100)
@@ -123,12 +135,15 @@ class CompareNode(Node):
 
     def _on_gauges(self, msg, ideal):
         self._last_msg = time.monotonic()
-        topic = self.params['ideal_topic' if ideal else 'gauges_topic']
         try:
-            t, v = self.inputs.samples(msg, self._now_s(), ideal=ideal)
-            self.comparison.add_samples(t, v, stream='reference' if ideal else 'measured')
+            t, c, r = self.inputs.sample_lists(msg, self._now_s(), ideal=ideal)
         except FourbarError as exc:
-            self._read_error(topic, exc)
+            self._read_error(self.params['ideal_topic' if ideal else 'gauges_topic'], exc)
+            return
+        acc = self._pending['reference' if ideal else 'measured']
+        acc[0].extend(t)
+        acc[1].extend(c)
+        acc[2].extend(r)
 
     def _on_trigger(self, msg):
         self._last_msg = time.monotonic()
@@ -136,11 +151,45 @@ class CompareNode(Node):
             self.comparison.add_triggers(self.inputs.triggers(msg, self._now_s()))
         except FourbarError as exc:
             self._read_error(self.params['trigger_topic'], exc)
-            return
-        self.process()
+
+    def _flush(self):
+        """Hand the samples gathered since the last call to the engine, one batch a stream."""
+        for stream, (t, c, r) in self._pending.items():
+            if t:
+                self.comparison.add_samples(np.asarray(t, dtype=float),
+                                            np.column_stack([c, r]), stream=stream)
+                t.clear()
+                c.clear()
+                r.clear()
+
+    def _drain(self, limit=100_000):
+        """Take every queued input message (gauges first, triggers last) and handle it.
+
+        rclpy's SingleThreadedExecutor costs ~250 us a message here, more than the rig's 2751
+        samples a second allow; ``take_message`` under the handle, which is what the executor
+        itself calls (rclpy ``executors.py``, humble to kilted), costs ~50 us. Should that call
+        fail on some rclpy, the companion node is handed to this node's executor instead.
+        """
+        for sub, handle in self._drainable:
+            for _ in range(limit):
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except (AttributeError, TypeError) as exc:
+                    self._drainable = []
+                    self.get_logger().warning(f'bulk take unavailable ({exc}); using the '
+                                              f'executor for the inputs')
+                    if self.executor is not None:
+                        self.executor.add_node(self._inputs_node)
+                    return
+                if got is None:
+                    break
+                handle(got[0])
 
     def process(self, final=False):
         """Score what is complete, publish each new score, log new warnings."""
+        self._drain()
+        self._flush()
         seen = sum(self.comparison.warning_counts.values())
         for score in (self.comparison.finish() if final else self.comparison.process()):
             self._publish(self._pub_json, String(data=score_payload(score)))
@@ -209,6 +258,12 @@ class CompareNode(Node):
         self.log_summary()
         if self.params['report_on_exit']:
             self.write_report()
+
+    def destroy_node(self):
+        if getattr(self, '_inputs_node', None) is not None:
+            self._inputs_node.destroy_node()
+            self._inputs_node = None
+        return super().destroy_node()
 
 
 def main(args=None):
