@@ -181,8 +181,9 @@ def build_parser():
 from .bag_cli import register as _register_bag  # noqa: E402
 from .compare_cli import register_compare as _register_compare  # noqa: E402
 from .material_cli import register as _register_material  # noqa: E402
+from .rig_cli import register as _register_rig  # noqa: E402
 
-_EXTENSIONS = [_register_material, _register_bag, _register_compare]
+_EXTENSIONS = [_register_rig, _register_material, _register_bag, _register_compare]
 
 
 def main(argv=None):
