@@ -2,12 +2,14 @@
 """CPU use and sample lateness of the sim node at real time on the default preset.
 
 Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) twice in a row,
-each for the same simulated time, with this process subscribed (raw) to the per-sample topics
-as a recorder would be:
+each for the same simulated time:
 
 1. the rig: the default preset (steel_342rpm) at real time;
 2. the baseline: the same node, timer, blocks and publishing, with the model replaced by a stub
    that returns zero-valued blocks (``--baseline-child``), i.e. the cost of publishing alone.
+
+This process takes <prefix>/gauges (raw) and measures its lateness; a second subscriber process
+takes <prefix>/ideal, so both per-sample topics go to remote readers.
 
 Reported: process CPU time / wall time of each over a window after warm-up (from
 /proc/<pid>/stat), their ratio, the node's own worst lateness (wall time a block's oldest sample
@@ -67,6 +69,46 @@ def run_child(baseline):
     return sim_node.main()
 
 
+def fast_executor():
+    """rclpy's EventsExecutor (about 20,000 msg/s here against 7,000 for the
+    SingleThreadedExecutor, so the listeners keep up); only its timed spin_once runs callbacks in
+    the rclpy 9.1.2 wheel, which is all this uses."""
+    try:
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor()
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+def run_sink(seconds):
+    """A second subscriber process taking <prefix>/ideal (raw, counted only), as a recorder
+    would, so the node delivers both per-sample topics to a remote reader."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    rclpy.init()
+    node = Node('bench_sim_node_sink')
+    node.create_subscription(JointState, f'{PREFIX}/ideal', lambda data: None,
+                             QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE),
+                             raw=True)
+    executor = fast_executor()
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 def measure(seconds, baseline, warmup_s=2.0):
     import numpy as np
     import rclpy
@@ -77,11 +119,9 @@ def measure(seconds, baseline, warmup_s=2.0):
 
     from fourbar_rig.cdr_peek import header_stamp_ns
 
-    from rclpy.executors import SingleThreadedExecutor
-
     rclpy.init()
     node = Node('bench_sim_node_listener')
-    executor = SingleThreadedExecutor()
+    executor = fast_executor()
     executor.add_node(node)
     spin_once = executor.spin_once
     lateness, status = [], []
@@ -90,16 +130,17 @@ def measure(seconds, baseline, warmup_s=2.0):
     def on_sample(data):
         lateness.append(time.time_ns() - header_stamp_ns(data))
 
-    for topic in ('gauges', 'ideal'):
-        node.create_subscription(JointState, f'{PREFIX}/{topic}', on_sample, q, raw=True)
-    node.create_subscription(String, f'{PREFIX}/status', lambda m: status.append(json.loads(m.data)),
-                             10)
+    node.create_subscription(JointState, f'{PREFIX}/gauges', on_sample, q, raw=True)
+    node.create_subscription(String, f'{PREFIX}/status',
+                             lambda m: status.append(json.loads(m.data)), 10)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''),
                OPENBLAS_NUM_THREADS='1')
     cmd = [sys.executable, str(Path(__file__).resolve()),
            '--baseline-child' if baseline else '--rig-child', '--ros-args',
            '-p', f'topic_prefix:={PREFIX}', '-p', f'duration_s:={seconds + warmup_s + 1.0}',
            '-p', 'wait_for_subscribers:=1', '--log-level', 'warn']
+    sink = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--sink-child',
+                             str(seconds + warmup_s + 30)], env=env)
     proc = subprocess.Popen(cmd, env=env)
     try:
         deadline = time.monotonic() + 60
@@ -117,13 +158,14 @@ def measure(seconds, baseline, warmup_s=2.0):
             spin_once(timeout_sec=0.01)
         w1, c1 = time.monotonic(), cpu_seconds(proc.pid)
         received = len(lateness)
-        proc.wait(timeout=30)
-        while time.monotonic() < w1 + 1.0:
+        deadline = time.monotonic() + 30
+        while proc.poll() is None and time.monotonic() < deadline:
             spin_once(timeout_sec=0.05)
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait(timeout=10)
+        for p in (proc, sink):
+            if p.poll() is None:
+                p.terminate()
+                p.wait(timeout=10)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown()
@@ -134,7 +176,7 @@ def measure(seconds, baseline, warmup_s=2.0):
             'sub_lateness_p50_s': float(np.percentile(lat, 50)) if lat.size else float('nan'),
             'sub_lateness_p99_s': float(np.percentile(lat, 99)) if lat.size else float('nan'),
             'sub_lateness_max_s': float(lat.max()) if lat.size else float('nan'),
-            'rtf': last['real_time_factor_mean']}
+            'rtf': last['real_time_factor_mean'], 'publish_errors': last['publish_errors']}
 
 
 def main():
@@ -143,7 +185,10 @@ def main():
     ap.add_argument('--seconds', type=float, default=None, help='measurement window [s]')
     ap.add_argument('--rig-child', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--baseline-child', action='store_true', help=argparse.SUPPRESS)
+    ap.add_argument('--sink-child', type=float, help=argparse.SUPPRESS)
     args, ros_args = ap.parse_known_args()
+    if args.sink_child:
+        return run_sink(args.sink_child)
     if args.rig_child or args.baseline_child:
         return run_child(args.baseline_child)    # rclpy reads the --ros-args of sys.argv
     os.environ.setdefault('ROS_DOMAIN_ID', '61')
@@ -151,12 +196,13 @@ def main():
     seconds = args.seconds or (4.0 if args.quick else 20.0)
     rig = measure(seconds, baseline=False)
     base = measure(seconds, baseline=True)
-    print(f'sim_node, steel_342rpm at real time, {seconds:g} s window (2751.2 Hz, gauges + ideal '
-          f'subscribed):')
+    print(f'sim_node, steel_342rpm at real time, {seconds:g} s window (2751.2 Hz; gauges and ideal '
+          f'each taken by another process):')
     for name, r in (('rig (model + publishing)', rig), ('baseline (publishing only)', base)):
         print(f'  {name:28s} CPU {100 * r["cpu_fraction"]:5.1f} % of a core, '
               f'{r["received_per_s"]:6.0f} msg/s received, RTF {r["rtf"]:.3f}, '
-              f'{r["overruns"]} overruns, node worst lateness {r["node_worst_lateness_s"]:.3f} s, '
+              f'{r["overruns"]} overruns, {r["publish_errors"]} publish errors, node worst '
+              f'lateness {r["node_worst_lateness_s"]:.3f} s, '
               f'subscriber lateness p50/p99/max {r["sub_lateness_p50_s"]:.3f}/'
               f'{r["sub_lateness_p99_s"]:.3f}/{r["sub_lateness_max_s"]:.3f} s')
     print(f'  ratio rig / baseline CPU: {rig["cpu_fraction"] / max(base["cpu_fraction"], 1e-9):.2f}'

@@ -56,6 +56,8 @@ class CdrTemplate:
         stamps_ns = np.asarray(stamps_ns, np.int64)
         values = np.asarray(values, float).reshape(stamps_ns.size, len(self.value_offsets))
         S, L = stamps_ns.size, self.template.size
+        if S == 0:
+            return []
         buf = np.tile(self.template, (S, 1))
         e = '<' if self.little else '>'
         sec, nsec = np.divmod(stamps_ns, _NS)
@@ -67,3 +69,42 @@ class CdrTemplate:
             buf[:, off:off + 8] = v8[:, c]
         flat = buf.tobytes()
         return [flat[i * L:(i + 1) * L] for i in range(S)]
+
+
+def joint_state_cdr(sec, nanosec, frame_id, names, position=(), velocity=(), effort=()):
+    """Exact little-endian plain-CDR bytes of a ``sensor_msgs/JointState``, padding zeroed.
+
+    rclpy's ``serialize_message`` in the PyPI wheel returns its buffer with unzeroed alignment
+    padding and up to 8 bytes of slack after the payload, which strict readers (``rosbags``)
+    reject; this writes the encoding itself (XCDR1: 4-byte encapsulation header, alignment of
+    each primitive to its size relative to the payload start)."""
+    out = bytearray(b'\x00\x01\x00\x00')
+
+    def align(n):
+        out.extend(b'\x00' * ((-(len(out) - 4)) % n))
+
+    def u32(v):
+        align(4)
+        out.extend(int(v).to_bytes(4, 'little', signed=False))
+
+    def string(s):
+        b = s.encode() + b'\x00'
+        u32(len(b))
+        out.extend(b)
+
+    def doubles(vals):
+        u32(len(vals))
+        if len(vals):
+            align(8)
+            out.extend(np.asarray(vals, '<f8').tobytes())
+
+    align(4)
+    out.extend(int(sec).to_bytes(4, 'little', signed=True))
+    u32(nanosec)
+    string(frame_id)
+    u32(len(names))
+    for n in names:
+        string(n)
+    for vals in (position, velocity, effort):
+        doubles(list(vals))
+    return bytes(out)

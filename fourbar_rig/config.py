@@ -256,7 +256,7 @@ def config_dirs():
 def preset_names():
     names = set()
     for d in config_dirs():
-        names.update(p.stem for p in d.glob('*.yaml'))
+        names.update(p.stem for p in d.glob('*.yaml') if not p.stem.endswith('_params'))
     return sorted(names)
 
 

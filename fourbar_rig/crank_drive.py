@@ -60,10 +60,12 @@ class CrankDrive:
         """From time ``t`` [s] ramp the set-point towards ``rpm`` [rpm] at ``accel_rpm_s``."""
         rpm = _positive(rpm, 'rpm')
         if rpm + self.error <= 0:
-            raise ConfigError(f'rpm = {rpm!r}: the mean speed rpm + setpoint_error_rpm must be > 0')
+            raise ConfigError(f'rpm = {rpm!r}: the mean speed rpm + setpoint_error_rpm must be '
+                              '> 0')
         t = float(t)
         if t < self._t[0]:
-            raise SolverError(f'set_rpm at t = {t!r} s is before the drive history ({self._t[0]} s)')
+            raise SolverError(f'set_rpm at t = {t!r} s is before the drive history '
+                              f'({self._t[0]} s)')
         k = int(np.searchsorted(self._t, t, side='right')) - 1
         n0 = self._nset[k] + self._slope[k] * (t - self._t[k])
         psi0 = self._psi_at(k, t)
@@ -168,16 +170,18 @@ class CrankDrive:
             return psi
         return psi + self.ripple * (math.cos(self.phase) - np.cos(psi + self.phase))
 
-    def constant_rpm(self, t0, t1):
-        """The mean speed [rpm] if the crank turns at one constant speed (no ripple, no drift,
-        no ramp) over [t0, t1] [s], else None."""
-        if not self.constant_speed:
-            return None
-        k0 = max(int(np.searchsorted(self._t, t0, side='right')) - 1, 0)
-        k1 = max(int(np.searchsorted(self._t, t1, side='right')) - 1, 0)
-        if any(self._slope[k] != 0.0 or self._nset[k] != self._nset[k0] for k in range(k0, k1 + 1)):
-            return None
-        return self._nset[k0] + self.error
+    def constant_speed_steps(self, t):
+        """Per interval [t_k, t_k+1] of the increasing instants t [s]: the mean speed [rpm] if it
+        is one constant over the whole interval (no ramp, no drift; ripple allowed, as it
+        repeats every revolution), else NaN.  Shape (len(t) - 1,)."""
+        t = np.asarray(t, float)
+        if self.drift != 0.0:
+            return np.full(max(t.size - 1, 0), np.nan)
+        seg = np.clip(np.searchsorted(self._t, t, side='right') - 1, 0, None)
+        mean = np.where(np.asarray(self._slope) == 0.0, np.asarray(self._nset) + self.error,
+                        np.nan)
+        m0, m1 = mean[seg[:-1]], mean[seg[1:]]
+        return np.where((m0 == m1) & (seg[1:] - seg[:-1] <= 1), m0, np.nan)
 
 def _positive(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \

@@ -25,14 +25,13 @@ state directly (Chung & Hulbert 1993; Newmark's average acceleration for alpha_m
 (subscripts 0/1: the step's ends).  Tests check it against ``newmark.step_maps`` + ``propagate``.
 """
 
-__all__ = ['GridModel', 'GaugeMap', 'grid_maps', 'grid_steps']
+__all__ = ['GridModel', 'grid_maps', 'grid_steps']
 
 import numpy as np
 from scipy.linalg import lapack
 
 from .errors import SolverError
 from .newmark import axial_forces_for
-from .outputs import gauge_readings
 
 _CHECK_ANGLES = 8
 
@@ -191,32 +190,6 @@ def grid_maps(gm, scheme, i, w, a, t):
     A[:, n + d, 2 * n + d] += (h * (1 - ga))[:, None]
     b = np.concatenate([be * h[:, None] ** 2 * g, ga * h[:, None] * g, g], axis=-1)
     return A, b
-
-
-class GaugeMap:
-    """``outputs.gauge_readings`` as one matrix product: it is linear in the local element DOFs
-    q (T, n_el, 6), so it is evaluated once on the unit basis (checked on a random q at
-    construction).  Calling it returns the same {link: {quantity: (T,)}} mapping."""
-
-    def __init__(self, model):
-        n = model.n_el * 6
-        basis = gauge_readings(model, np.eye(n).reshape(n, model.n_el, 6))
-        self.keys = [(link, qty) for link, g in basis.items() for qty in g]
-        self.G = np.column_stack([basis[link][qty] for link, qty in self.keys])
-        q = np.random.default_rng(0).standard_normal((3, model.n_el, 6))
-        ref = gauge_readings(model, q)
-        got = self(q)
-        for link, qty in self.keys:
-            err = np.max(np.abs(ref[link][qty] - got[link][qty]))
-            if not err <= 1e-12 * max(np.max(np.abs(ref[link][qty])), 1e-300):
-                raise SolverError(f'gauge map: {link}.{qty} is not linear in the element DOFs')
-
-    def __call__(self, q):
-        out = np.asarray(q, float).reshape(-1, self.G.shape[0]) @ self.G
-        res = {}
-        for c, (link, qty) in enumerate(self.keys):
-            res.setdefault(link, {})[qty] = out[:, c]
-        return res
 
 
 def _bandwidth(*mats):

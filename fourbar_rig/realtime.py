@@ -5,18 +5,20 @@ configuration's step, 1 deg by default: grid point j sits at mean crank angle ps
 and samples it at the acquisition rate: sample k is the instant t_k = k / sample_rate after the
 start (integer k, so stamps never drift; ``stamp_ns`` is start + k / rate to the nanosecond).
 
-* Constant speed at the start speed: the one-revolution step maps of
-  ``Simulation.revolution_maps`` are reused, x[j+1] = A[j mod N] x[j] + b[j mod N].
-* Anything else (a set-point ramp after :meth:`RigStream.set_rpm`, the drive's ripple or drift):
-  the crank motion of :class:`fourbar_rig.crank_drive.CrankDrive` with its acceleration,
-  stepped by :func:`fourbar_rig.grid_model.grid_steps` (the Newmark algebra of
-  ``newmark.step_maps`` on matrices that are exact polynomials in crank speed and acceleration
-  at the N grid angles; tested against ``step_maps``).
+* Stepping (:class:`fourbar_rig.grid_integrator.GridIntegrator`): at a constant speed the
+  one-revolution step maps are reused, x[j+1] = A[j mod N] x[j] + b[j mod N] (at the start speed
+  those of ``Simulation.revolution_maps``); anything else (a set-point ramp after
+  :meth:`RigStream.set_rpm`, the drive's drift) follows the crank motion of
+  :class:`fourbar_rig.crank_drive.CrankDrive` with its acceleration through
+  ``grid_model.grid_steps`` (the Newmark algebra of ``newmark.step_maps`` on matrices that are
+  exact polynomials in crank speed and acceleration at the N grid angles; tested against
+  ``step_maps``).
 * Between grid points the state is interpolated in time: u by the cubic Hermite polynomial
-  through (u, v) at both ends of the step, v by its derivative, a linearly.  The gauge outputs
+  through (u, v) at both ends of the step, v by its derivative, a and the viscoelastic internal
+  variables linearly.  The gauge outputs
   (strain, w, w_rel) are linear in u at the sample's own rigid-body state, so they carry the
-  Hermite error, h^4 / 384 max|u''''| (h the step: 0.49 ms at 342 rpm, about 2e-7 of the
-  response for the 31 Hz first mode).
+  Hermite error: h^4 / 384 max|u''''| plus h / 4 times the error of Newmark's velocity, the
+  slopes (h the step: 0.49 ms at 342 rpm; together about 2e-7 of the response, see the tests).
 * Crank zero-index instants: psi = 2 pi m exactly (there theta = psi), from the closed-form
   inverse of the motion; through ``sensors.TriggerPickup`` when the config has instrumentation.
 * Measured channels: the gauge strain (at the gauge's real position) through
@@ -38,17 +40,17 @@ import numpy as np
 from .config import parse_config
 from .crank_drive import CrankDrive
 from .errors import ConfigError
-from .grid_model import GaugeMap, GridModel, grid_maps, grid_steps
+from .grid_integrator import GridIntegrator
+from .grid_model import GridModel
 from .kinematics import LinkageState
 from .linkage_fe import FlexibleFourBar
-from .newmark import consistent_acceleration
-from .outputs import compute_outputs
+from .newmark import consistent_acceleration, step_maps
+from .outputs import compute_outputs, gauge_readings
 from .sensors import SignalChain, TriggerPickup
 from .simulation import Simulation
 
 LINKS = ('coupler', 'rocker')
 _NS = 10 ** 9
-_CACHED_SPEEDS = 3      # one-revolution step maps kept (33 MB each on the thesis mesh)
 
 
 @dataclass
@@ -80,6 +82,7 @@ class Block:
     trigger_stamp_ns: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
     trigger_ideal_t: np.ndarray = field(default_factory=lambda: np.empty(0))
     trigger_revolution: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    torque_pending: object = field(default=None, repr=False)   # see RigStream.fill_torque
 
     def __len__(self):
         return int(self.k.size)
@@ -92,11 +95,13 @@ class RigStream:
     rpm : initial set-point [rpm] (None: the config's);  start_time_s [s] (or start_time_ns)
     added to every stamp;  start : 'rest' (zero elastic state, crank already at speed) or
     'steady' (the periodic steady state);  torque_every : crank torque on samples with
-    k % torque_every == 0 (about 0.2 ms a sample).
+    k % torque_every == 0;  defer_torque : leave it NaN until :meth:`fill_torque` computes it for
+    several blocks at once (``outputs.compute_outputs`` costs ~2 ms a call whatever its size).
     """
 
     def __init__(self, cfg, sample_rate_hz=2751.2, motor_accel_rpm_s=100.0, rpm=None,
-                 start_time_s=0.0, start='rest', torque_every=1, start_time_ns=None):
+                 start_time_s=0.0, start='rest', torque_every=1, start_time_ns=None,
+                 defer_torque=False):
         if start not in ('rest', 'steady'):
             raise ConfigError(f"start = {start!r} must be 'rest' or 'steady'")
         if cfg.model.axial_force not in ('quasistatic', 'none'):
@@ -108,6 +113,7 @@ class RigStream:
         if isinstance(torque_every, bool) or not isinstance(torque_every, int) or torque_every < 1:
             raise ConfigError(f'torque_every = {torque_every!r} must be an integer >= 1')
         self.cfg, self.sample_rate_hz, self.torque_every = cfg, fs, torque_every
+        self.defer_torque = bool(defer_torque)
         self._rate = Fraction(fs).limit_denominator(10 ** 6)
         self.start_time_ns = int(start_time_ns) if start_time_ns is not None \
             else int(round(float(start_time_s) * _NS))
@@ -116,33 +122,35 @@ class RigStream:
                                 inst.drive if inst is not None else None)
         self.sim = Simulation(cfg)
         self.model, self.scheme = self.sim.model, self.sim.scheme
-        self._rev_rpm = self.drive.setpoint + self.drive.error
-        A, b, mats, t_rev = self.sim.revolution_maps(self._rev_rpm)
-        self._cache = {}
-        if self.drive.constant_speed:     # Simulation's own maps serve the start speed
-            self._cache[self._rev_rpm] = (A, b, np.ones(A.shape[0], bool))
+        rpm0 = self.drive.setpoint + self.drive.error          # the start's mean speed
+        A, b, _, _ = self.sim.revolution_maps(rpm0)
         self.steps_per_revolution = N = A.shape[0]
         self._dpsi = 2.0 * math.pi / N
-        w0 = self._rev_rpm * math.pi / 30.0
-        self.grid = GridModel(self.model, self.drive.ripple_angle(np.arange(N) * self._dpsi),
-                              w0, w0 * w0, cfg.model.axial_force)
-        n = self.model.n
+        md, axial = self.model, cfg.model.axial_force
+        self.grid = None
+        if not md.visco.active:            # grid_model covers elastic links only
+            w0 = rpm0 * math.pi / 30.0
+            self.grid = GridModel(md, self.drive.ripple_angle(np.arange(N) * self._dpsi), w0,
+                                  w0 * w0, axial)
+        # Simulation's own maps serve the start speed (not with ripple: they are constant speed)
+        self._integrator = GridIntegrator(self.drive, md, self.scheme, N, axial, self.grid,
+                                          (rpm0, A, b) if self.drive.constant_speed else None)
         if start == 'steady':
-            x = self.sim.steady_state(self._rev_rpm)._X[0].copy()
-        else:
-            _, w, a = self.drive.crank_from_psi(np.zeros(1), np.zeros(1))
-            M, C, K, f = self.grid.matrices(np.zeros(1, int), w, a)
-            x = np.zeros(3 * n)
-            x[2 * n:] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
+            x = self.sim.steady_state(rpm0)._X[0].copy()
+        else:                              # undeformed, at rest, with a consistent acceleration
+            n = md.n
+            M, C, K, f = step_maps(md, np.array([0.0, 1e-4]), self.drive.crank, self.scheme,
+                                   axial)[2][:4]
+            x = np.zeros(md.state_size)
+            x[2 * n:3 * n] = consistent_acceleration(M[0], C[0], K[0], f[0], x[:n], x[n:2 * n])
         self._j, self._tj, self._x = 0, 0.0, x
         self._k_next, self._t_prev = 0, -math.inf
-        self._pickup = self._chain = None
-        self._gauges, self._gauge_offset = GaugeMap(self.model), None
+        self._pickup = self._chain = self._gauge_model = None
         if inst is not None:
             self._pickup = TriggerPickup(inst)
             self._chain = SignalChain(inst, LINKS, fs)
             if inst.gauge.position_offset_m:
-                self._gauge_offset = GaugeMap(_offset_gauge_model(cfg, inst.gauge.position_offset_m))
+                self._gauge_model = _offset_gauge_model(cfg, inst.gauge.position_offset_m)
 
     # ------------------------------------------------------------------ control
     @property
@@ -163,11 +171,12 @@ class RigStream:
         return np.asarray(k, np.int64) / self.sample_rate_hz
 
     def stamp_ns(self, k):
-        """Absolute stamp [ns] of sample(s) k: start + k / rate exactly (rate as a fraction)."""
+        """Absolute stamp [ns] of sample(s) k: start + k / rate, rounded to the ns.  Exact in
+        integers when the rate is a short fraction (2751.2 = 13756 / 5), else in float64
+        (error < 1e-3 ns for a week of samples)."""
         k = np.asarray(k, np.int64)
         num, den = self._rate.numerator, self._rate.denominator
-        if float(self._rate) != self.sample_rate_hz and abs(float(self._rate) / self.sample_rate_hz
-                                                            - 1) > 1e-12 or 2 * num * den * _NS > 2 ** 62:
+        if float(self._rate) != self.sample_rate_hz or 2 * num * den * _NS > 2 ** 62:
             return self.start_time_ns + np.rint(k * (_NS / self.sample_rate_hz)).astype(np.int64)
         q, r = np.divmod(k, num)     # k / rate = q den + r den / num, exact in int64
         return self.start_time_ns + q * (den * _NS) + (2 * r * den * _NS + num) // (2 * num)
@@ -197,7 +206,7 @@ class RigStream:
         jj = np.arange(self._j, max(J, self._j + 1) + 1, dtype=np.int64)
         tj = self.drive.time_of_psi(jj * self._dpsi)
         tj[0] = self._tj
-        X = self._integrate(jj, tj)
+        X = self._integrator.states(jj, tj, self._x)
         block = self._sample(ks, ts, jj, tj, X)
         self._triggers(block, jj, tj, rel)
         keep = int(np.searchsorted(tj, rel, side='right')) - 1
@@ -205,60 +214,6 @@ class RigStream:
         self._k_next, self._t_prev = k_end + 1, rel
         self.drive.forget_before(self._tj)
         return block
-
-    def _integrate(self, jj, tj):
-        """States at grid points jj (times tj), from the kept state at jj[0]."""
-        i = jj % self.steps_per_revolution
-        rpm = self._step_rpm(tj)
-        cached = np.zeros(i.size - 1, bool)
-        for r in np.unique(rpm[np.isfinite(rpm)]):
-            A, b, have = self._cache_for(float(r))
-            need = (rpm == r) & ~have[i[:-1]]
-            for s, e in _runs(need):
-                _, w, a = self.drive.crank_from_psi(jj[s:e + 1] * self._dpsi, tj[s:e + 1])
-                A[i[s:e]], b[i[s:e]] = grid_maps(self.grid, self.scheme, i[s:e + 1], w, a,
-                                                 tj[s:e + 1])
-                have[i[s:e]] = True
-            cached |= rpm == r
-        X = np.empty((jj.size, 3 * self.model.n))
-        X[0] = self._x
-        kind = np.where(cached, rpm, -1.0)          # the cached speed, or -1: step directly
-        for s, e in _equal_runs(kind):
-            if kind[s] >= 0:
-                A, b, _ = self._cache[float(kind[s])]
-                x = X[s]
-                for k in range(s, e):
-                    x = A[i[k]] @ x + b[i[k]]
-                    X[k + 1] = x
-            else:
-                _, w, a = self.drive.crank_from_psi(jj[s:e + 1] * self._dpsi, tj[s:e + 1])
-                X[s:e + 1] = grid_steps(self.grid, self.scheme, i[s:e + 1], w, a, tj[s:e + 1],
-                                        X[s])
-        return X
-
-    def _step_rpm(self, tj):
-        """Per step: the constant mean speed [rpm] if both ends lie where it is constant (no
-        ramp, no drift: the step maps then repeat every revolution), else NaN."""
-        d = self.drive
-        if d.drift != 0.0:
-            return np.full(tj.size - 1, np.nan)
-        seg = np.clip(np.searchsorted(d._t, tj, side='right') - 1, 0, None)
-        flat = np.asarray(d._slope) == 0.0
-        mean = np.where(flat, np.asarray(d._nset) + d.error, np.nan)
-        m0, m1 = mean[seg[:-1]], mean[seg[1:]]
-        return np.where((m0 == m1) & (seg[1:] - seg[:-1] <= 1), m0, np.nan)
-
-    def _cache_for(self, rpm):
-        """(A, b, have) step maps of one revolution at mean speed ``rpm``, filled as needed."""
-        if rpm not in self._cache:
-            old = [k for k in self._cache if k != self._rev_rpm]
-            while old and len(self._cache) >= _CACHED_SPEEDS:
-                del self._cache[old.pop(0)]
-            N, m = self.steps_per_revolution, 3 * self.model.n
-            self._cache[rpm] = (np.empty((N, m, m)), np.empty((N, m)), np.zeros(N, bool))
-        else:
-            self._cache[rpm] = self._cache.pop(rpm)        # most recently used last
-        return self._cache[rpm]
 
     def _sample(self, ks, ts, jj, tj, X):
         n, md = self.model.n, self.model
@@ -269,30 +224,56 @@ class RigStream:
         t2, t3 = tau * tau, tau * tau * tau
         U = ((2 * t3 - 3 * t2 + 1) * x0[:, :n] + (t3 - 2 * t2 + tau) * h * x0[:, n:2 * n]
              + (3 * t2 - 2 * t3) * x1[:, :n] + (t3 - t2) * h * x1[:, n:2 * n])
+        Hv = (1 - tau) * x0[:, 3 * n:] + tau * x1[:, 3 * n:]       # viscoelastic variables
         psi = self.drive.psi(ts)
         th2, w2, a2 = self.drive.crank_from_psi(psi, ts)
         th2 = np.mod(th2, 2.0 * math.pi)
         st = md.rigid(th2, w2, a2)
-        q = md.local_displacements(U, md.pin_maps(st)[0]) if ts.size else np.zeros((0, md.n_el, 6))
-        gauges = self._gauges(q)
+        q = (md.local_displacements(U, md.pin_maps(st)[0]) if ts.size
+             else np.zeros((0, md.n_el, 6)))
+        hist = None
+        if md.visco.active:
+            hist = np.zeros(q.shape)
+            hist[:, md.visco.elements] = md.visco.element_history(Hv)
+        gauges = gauge_readings(md, q, hist)
         torque = np.full(ts.size, np.nan)
         sel = np.flatnonzero(ks % self.torque_every == 0)
+        pending = None
         if sel.size:
             tt = tau[sel]
             V = ((6 * tt * tt - 6 * tt) / h[sel] * (x0[sel, :n] - x1[sel, :n])
-                 + (3 * tt * tt - 4 * tt + 1) * x0[sel, n:2 * n] + (3 * tt * tt - 2 * tt) * x1[sel, n:2 * n])
-            Acc = (1 - tt) * x0[sel, 2 * n:] + tt * x1[sel, 2 * n:]
-            sub = LinkageState(*(getattr(st, f.name)[sel] for f in fields(LinkageState)))
-            torque[sel] = compute_outputs(md, sub, U[sel], V, Acc, self.cfg.crank_inertia)[2]
+                 + (3 * tt * tt - 4 * tt + 1) * x0[sel, n:2 * n]
+                 + (3 * tt * tt - 2 * tt) * x1[sel, n:2 * n])
+            Acc = (1 - tt) * x0[sel, 2 * n:3 * n] + tt * x1[sel, 2 * n:3 * n]
+            sub = [getattr(st, f.name)[sel] for f in fields(LinkageState)]
+            pending = (sel, sub, U[sel], V, Acc, Hv[sel])
         block = Block(ks, ts, self.stamp_ns(ks), th2, w2, st.theta3, st.omega3, st.theta4,
-                      st.omega4, torque, gauges)
+                      st.omega4, torque, gauges, torque_pending=pending)
+        if not self.defer_torque:
+            self.fill_torque([block])
         if self._chain is not None:
-            g = gauges if self._gauge_offset is None else self._gauge_offset(q)
+            g = gauges if self._gauge_model is None else gauge_readings(self._gauge_model, q,
+                                                                        hist)
             eps = np.column_stack([g[name]['strain'] for name in LINKS]) if ts.size \
                 else np.zeros((0, len(LINKS)))
             block.measured_volts = self._chain.process(ts, eps)
             block.measured_strain = self._chain.volts_to_strain(block.measured_volts)
         return block
+
+    def fill_torque(self, blocks):
+        """Crank torque [N m] of the selected samples of ``blocks``, one compute_outputs call."""
+        todo = [b for b in blocks if b.torque_pending is not None]
+        if not todo:
+            return
+        parts = [b.torque_pending for b in todo]
+        st = LinkageState(*(np.concatenate([p[1][i] for p in parts])
+                            for i in range(len(fields(LinkageState)))))
+        U, V, A, H = (np.concatenate([p[i] for p in parts]) for i in (2, 3, 4, 5))
+        torque = compute_outputs(self.model, st, U, V, A, self.cfg.crank_inertia, H=H)[2]
+        at = 0
+        for b, (sel, *_rest) in zip(todo, parts):
+            b.crank_torque[sel] = torque[at:at + sel.size]
+            b.torque_pending, at = None, at + sel.size
 
     def _triggers(self, block, jj, tj, rel):
         N = self.steps_per_revolution
@@ -305,22 +286,6 @@ class RigStream:
             measured = ideal
         block.trigger_t, block.trigger_ideal_t = measured, ideal
         block.trigger_stamp_ns, block.trigger_revolution = self._stamp_of_time(measured), rev
-
-
-def _equal_runs(values):
-    """(start, end) of each run of equal values (end exclusive)."""
-    v = np.asarray(values)
-    if v.size == 0:
-        return []
-    edges = np.concatenate([[0], np.flatnonzero(v[1:] != v[:-1]) + 1, [v.size]])
-    return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
-
-
-def _runs(mask):
-    """(start, end) of each run of True in a boolean array (end exclusive)."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 def _offset_gauge_model(cfg, offset_m):

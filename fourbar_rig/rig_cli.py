@@ -61,11 +61,10 @@ def run_rig(config='steel_realistic', duration=6.0, out=None, domain=None, log=p
         env=env, stdout=logs['recorder_node'], stderr=subprocess.STDOUT)
     sim = None
     try:
-        time.sleep(1.5)                                   # let the recorder discover the graph
         log(f'rig: {config}, {duration:g} s at real time (logs in {out})')
         sim = subprocess.Popen(_node_command('sim_node') + [
             '--ros-args', '-p', f'rig_config:={config}', '-p', f'duration_s:={duration}',
-            '-p', 'real_time_factor:=1.0'],
+            '-p', 'real_time_factor:=1.0', '-p', 'wait_for_subscribers:=1'],
             env=env, stdout=logs['sim_node'], stderr=subprocess.STDOUT)
         rc = sim.wait(timeout=duration + 60)
         if rc != 0:

@@ -28,7 +28,7 @@ SIM_DEFAULTS = {
     'block_period_s': 0.05,         # timer period [s]: one block of samples a tick
     'start': 'steady',              # steady (periodic steady state) | rest
     'publish_ideal': True,          # publish <prefix>/ideal (one more message a sample)
-    'wait_for_subscribers': 0,      # start streaming once <prefix>/gauges has this many
+    'wait_for_subscribers': 0,      # start streaming once every per-sample topic has this many
 }
 SIM_UNITS = {'rig_config': '', 'rpm': 'rpm', 'motor_accel_rpm_s': 'rpm/s', 'sample_rate_hz': 'Hz',
              'real_time_factor': '1', 'joint_state_rate_hz': 'Hz', 'duration_s': 's',

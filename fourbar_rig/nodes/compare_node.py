@@ -278,6 +278,11 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy's RCLError 'context is not valid': a signal shut the context down between the
+        # executor's check and its wait; a clean stop all the same.  Anything else re-raises.
+        if rclpy.ok():
+            raise
     except FourbarError as exc:
         print(f'compare_node: {exc}', file=sys.stderr)
         code = 2

@@ -103,6 +103,11 @@ def main_play(argv=None):
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
+    except RuntimeError:
+        # rclpy's 'context is not valid' when a signal lands mid-wait: a clean stop
+        if rclpy.ok():
+            raise
+        return 0
     except FourbarError as exc:
         print(f'fourbar-rig play: {exc}', file=sys.stderr)
         return 2

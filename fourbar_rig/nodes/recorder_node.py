@@ -264,6 +264,11 @@ def main(args=None):
         node.spin_until_done(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy's RCLError 'context is not valid': a signal shut the context down between the
+        # executor's check and its wait; a clean stop all the same.  Anything else re-raises.
+        if rclpy.ok():
+            raise
     except FourbarError as exc:
         print(f'recorder_node: {exc}', file=sys.stderr)
         code = 2

@@ -10,8 +10,9 @@ Topics (SI units; per-sample messages carry the sample's stamp in the header):
 ==========================  ==========================  ===========================================
 topic                       type                        content
 ==========================  ==========================  ===========================================
-<prefix>/gauges             sensor_msgs/JointState      one a sample: name [coupler, rocker],
-                                                        position = surface strain at the gauge [1]
+<prefix>/gauges             sensor_msgs/JointState      one a sample: name [coupler_strain,
+                                                        rocker_strain], position = surface strain
+                                                        at the gauge [1] (the model's, exact)
 <prefix>/ideal              sensor_msgs/JointState      one a sample: name [coupler_strain,
                                                         rocker_strain, coupler_w, rocker_w,
                                                         coupler_w_rel, rocker_w_rel], position
@@ -22,13 +23,15 @@ topic                       type                        content
                                                         [V, V, 1, 1] (strain = volts / V-per-strain)
 <prefix>/joint_states       sensor_msgs/JointState      every D-th sample: [crank, coupler, rocker]
                                                         link angles [rad] and rates [rad/s], effort
-                                                        [crank drive torque N m, 0, 0]
+                                                        [crank drive torque N m, 0, 0]; sent in
+                                                        batches of 0.2 s (the torque's cost)
 <prefix>/trigger            sensor_msgs/TimeReference   one a revolution: header.stamp = pulse as
                                                         the pickup reports it, time_ref = true
                                                         crank-zero instant, source crank_zero_index
 <prefix>/rig_config         std_msgs/String             YAML (sim_params.run_record), latched
 <prefix>/status             std_msgs/String             JSON once a second: achieved RTF, overruns,
-                                                        lateness, sim time, set-point
+                                                        lateness, process CPU fraction, sim time,
+                                                        set-point, publish errors
 /clock                      rosgraph_msgs/Clock         with publish_clock: sim time each tick
 ==========================  ==========================  ===========================================
 
@@ -49,56 +52,25 @@ import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import String
 
-from fourbar_rig.cdr_batch import SENTINEL_NSEC, SENTINEL_SEC, CdrTemplate, sentinel_values
 from fourbar_rig.config import load_config
 from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.nodes.sim_topics import (GAUGE_NAMES, IDEAL_NAMES, MEASURED_NAMES, qos,
+                                          joint_state_template, stamp, with_row)
 from fourbar_rig.realtime import LINKS, RigStream
 from fourbar_rig.sim_params import (RUNTIME_PARAMETERS, SIM_DEFAULTS, SIM_UNITS,
                                     joint_state_decimation, run_record, topic_names,
                                     validate_rpm, validate_sim_params)
 
-__all__ = ['SimNode', 'main']
+__all__ = ['SimNode', 'main', 'GAUGE_NAMES', 'IDEAL_NAMES', 'MEASURED_NAMES']
 
 _NS = 1_000_000_000
 STATUS_PERIOD_S = 1.0
-IDEAL_NAMES = [f'{link}_{q}' for q in ('strain', 'w', 'w_rel') for link in LINKS]
-MEASURED_NAMES = [f'{link}_volts' for link in LINKS] + [f'{link}_strain' for link in LINKS]
-
-
-def _qos(depth, latched=False):
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth),
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
-
-
-def _stamp(header, ns):
-    header.stamp.sec, header.stamp.nanosec = divmod(int(ns), _NS)
-
-
-def joint_state_template(names):
-    """CdrTemplate of a JointState with these names and one position per name, checked by
-    deserialising with rclpy (None if that fails: then messages are published as objects).
-    Bytes are not compared with serialize_message: its alignment padding is not zeroed."""
-    m = JointState(name=list(names), position=sentinel_values(len(names)))
-    m.header.stamp.sec, m.header.stamp.nanosec = SENTINEL_SEC, SENTINEL_NSEC
-    tpl = CdrTemplate.locate(serialize_message(m), len(names))
-    values = np.random.default_rng(1).standard_normal((2, len(names)))
-    stamps = np.array([1_234_567_890_123_456_789, 5], np.int64)
-    for b, ns, row in zip(tpl.batch(stamps, values), stamps.tolist(), values.tolist()):
-        got = deserialize_message(b, JointState)
-        if (list(got.name) != list(names) or list(got.position) != row or list(got.velocity)
-                or list(got.effort) or got.header.frame_id
-                or got.header.stamp.sec * _NS + got.header.stamp.nanosec != ns):
-            return None
-    return tpl
+JOINT_BATCH_S = 0.2     # joint states go out in batches of this much sim time (one torque call)
 
 
 class SimNode(Node):
@@ -137,25 +109,27 @@ class SimNode(Node):
         rpm = p['rpm'] or self.cfg.rpm
         self.decimation = joint_state_decimation(p['sample_rate_hz'], p['joint_state_rate_hz'])
         self.stream = RigStream(self.cfg, p['sample_rate_hz'], p['motor_accel_rpm_s'], rpm,
-                                start=p['start'], torque_every=self.decimation)
+                                start=p['start'], torque_every=self.decimation,
+                                defer_torque=True)
+        self._joint_blocks = []      # blocks whose joint states wait for their batch's torque
         self.topics = topic_names(p['topic_prefix'])
         depth = math.ceil(p['sample_rate_hz'])
         pub = self.create_publisher
-        self._pub = {'gauges': pub(JointState, self.topics['gauges'], _qos(depth)),
+        self._pub = {'gauges': pub(JointState, self.topics['gauges'], qos(depth)),
                      'joint_states': pub(JointState, self.topics['joint_states'],
-                                         _qos(max(10, math.ceil(p['joint_state_rate_hz'])))),
-                     'trigger': pub(TimeReference, self.topics['trigger'], _qos(100)),
-                     'rig_config': pub(String, self.topics['rig_config'], _qos(1, True)),
-                     'status': pub(String, self.topics['status'], _qos(10))}
+                                         qos(max(10, math.ceil(p['joint_state_rate_hz'])))),
+                     'trigger': pub(TimeReference, self.topics['trigger'], qos(100)),
+                     'rig_config': pub(String, self.topics['rig_config'], qos(1, True)),
+                     'status': pub(String, self.topics['status'], qos(10))}
         if p['publish_ideal']:
-            self._pub['ideal'] = pub(JointState, self.topics['ideal'], _qos(depth))
+            self._pub['ideal'] = pub(JointState, self.topics['ideal'], qos(depth))
         if self.cfg.instrumentation is not None:
             self._pub['gauges_measured'] = pub(JointState, self.topics['gauges_measured'],
-                                               _qos(depth))
+                                               qos(depth))
         if p['publish_clock']:
-            self._pub['clock'] = pub(Clock, self.topics['clock'], _qos(10))
+            self._pub['clock'] = pub(Clock, self.topics['clock'], qos(10))
         self._msg = {name: JointState(name=names) for name, names in (
-            ('gauges', list(LINKS)), ('ideal', IDEAL_NAMES), ('gauges_measured', MEASURED_NAMES),
+            ('gauges', GAUGE_NAMES), ('ideal', IDEAL_NAMES), ('gauges_measured', MEASURED_NAMES),
             ('joint_states', ['crank', 'coupler', 'rocker']))}
         self._templates = {name: joint_state_template(m.name) for name, m in self._msg.items()
                            if name != 'joint_states'}
@@ -164,8 +138,10 @@ class SimNode(Node):
         self._max_chunk_s = 4 * p['block_period_s'] * max(rtf, 1.0)
         self._wall0, self._waiting = None, False
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
-                       'longest_tick_s': 0.0, 'cpu_s': 0.0}
-        self._interval = dict(self._stats, wall=time.monotonic(), sim=0.0)
+                       'longest_tick_s': 0.0, 'publish_errors': 0}
+        self._last_publish_error = ''
+        self._interval = dict(self._stats, wall=time.monotonic(), sim=0.0,
+                              cpu=time.process_time())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._timer = self.create_timer(p['block_period_s'] if rtf > 0 else 0.0, self._tick)
         self._status_timer = self.create_timer(STATUS_PERIOD_S, self._report)
@@ -176,7 +152,8 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
-        fixed = [q.name for q in params if q.name in SIM_DEFAULTS and q.name not in RUNTIME_PARAMETERS]
+        fixed = [q.name for q in params
+                 if q.name in SIM_DEFAULTS and q.name not in RUNTIME_PARAMETERS]
         if fixed:
             return SetParametersResult(successful=False, reason=f'{fixed} are fixed while the '
                                        'node runs; restart it to change them')
@@ -202,21 +179,24 @@ class SimNode(Node):
                  'joint_state_decimation': self.decimation,
                  'joint_state_rate_hz_actual': fs / self.decimation,
                  'topics': {k: v for k, v in self.topics.items() if k in self._pub}}
-        self._pub['rig_config'].publish(String(data=run_record(self.cfg, self.params, extra)))
+        self._send('rig_config', self._pub['rig_config'].publish,
+                   (String(data=run_record(self.cfg, self.params, extra)),))
+        self._interval.update(wall=self._wall0, cpu=time.process_time())
 
     def _tick(self):
         if self.done.done():
             return
         if self._wall0 is None:
             want = self.params['wait_for_subscribers']
-            if want and self._pub['gauges'].get_subscription_count() < want:
+            per_sample = [k for k in ('gauges', 'ideal', 'gauges_measured') if k in self._pub]
+            if want and min(self._pub[k].get_subscription_count() for k in per_sample) < want:
                 if not self._waiting:
                     self._waiting = True
-                    self.get_logger().info(f'waiting for {want} subscriber(s) on '
-                                           f'{self.topics["gauges"]}')
+                    self.get_logger().info(f'waiting for {want} subscriber(s) on each of '
+                                           + ', '.join(self.topics[k] for k in per_sample))
                 return
             self._start()
-        w0, c0 = time.monotonic(), time.process_time()
+        w0 = time.monotonic()
         p, st = self.params, self.stream
         rtf = p['real_time_factor']
         target = (w0 - self._wall0) * rtf if rtf > 0 else st.time_s + self._chunk_s
@@ -224,27 +204,49 @@ class SimNode(Node):
         if p['duration_s'] > 0:
             target = min(target, p['duration_s'])
         block = st.advance_rel(target)
-        self._publish(block)
+        final = p['duration_s'] > 0 and st.time_s >= p['duration_s']
+        self._publish(block, final)
         w1 = time.monotonic()
         s = self._stats
         s['ticks'] += 1
         s['samples'] += len(block)
-        s['cpu_s'] += time.process_time() - c0
         s['longest_tick_s'] = max(s['longest_tick_s'], w1 - w0)
         if rtf > 0 and w1 - w0 > p['block_period_s']:
             s['overruns'] += 1
         if rtf > 0 and len(block):
             s['worst_lateness_s'] = max(s['worst_lateness_s'],
                                         w1 - (self._wall0 + float(block.t[0]) / rtf))
-        if p['duration_s'] > 0 and st.time_s >= p['duration_s']:
+        if final:
             self.get_logger().info(f'duration_s = {p["duration_s"]:g} s reached: '
                                    f'{s["samples"]} samples')
             self._report()
             self.done.set_result('duration')
 
-    def _publish(self, block):
+    def _send(self, topic, send, items):
+        """Publish each item; a failed publish (the middleware refusing, e.g. when a reliable
+        history stays full because a subscriber stalls) is counted and reported, not raised."""
+        failed = 0
+        for item in items:
+            try:
+                send(item)
+            except RuntimeError as exc:      # rclpy's RCLError
+                failed += 1
+                self._last_publish_error = f'{topic}: {exc}'
+        self._stats['publish_errors'] += failed
+
+    def _publish_joint_states(self, block):
+        m, publish = self._msg['joint_states'], self._pub['joint_states'].publish
+        sel = np.flatnonzero(block.k % self.decimation == 0)
+        pos = np.column_stack([block.crank_angle, block.coupler_angle, block.rocker_angle])[sel]
+        vel = np.column_stack([block.crank_speed, block.coupler_speed, block.rocker_speed])[sel]
+        for ns, p_, v_, tq in zip(block.stamp_ns[sel].tolist(), pos.tolist(), vel.tolist(),
+                                  block.crank_torque[sel].tolist()):
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, _NS)
+            m.position, m.velocity, m.effort = p_, v_, [tq, 0.0, 0.0]
+            self._send('joint_states', publish, (m,))
+
+    def _publish(self, block, final=False):
         pub, msg = self._pub, self._msg
-        stamps = [divmod(int(ns), _NS) for ns in block.stamp_ns.tolist()]
         g = block.gauges
         rows = {'gauges': np.column_stack([g[link]['strain'] for link in LINKS])}
         if 'ideal' in pub:
@@ -252,42 +254,37 @@ class SimNode(Node):
                                              for link in LINKS])
         if 'gauges_measured' in pub:
             rows['gauges_measured'] = np.hstack([block.measured_volts, block.measured_strain])
-        for name, values in rows.items():
+        for name, values in rows.items() if len(block) else ():
             publish, tpl = pub[name].publish, self._templates[name]
             if tpl is not None:                 # the same bytes, serialised for the block
                 handle = pub[name].handle
-                raw = getattr(handle, 'publish_raw', None)
+                send = getattr(handle, 'publish_raw', publish)
                 with handle:
-                    for data in tpl.batch(block.stamp_ns, values):
-                        raw(data) if raw is not None else publish(data)
+                    self._send(name, send, tpl.batch(block.stamp_ns, values))
                 continue
-            m = msg[name]
-            t = m.header.stamp
-            for (t.sec, t.nanosec), row in zip(stamps, values.tolist()):
-                m.position = row
-                publish(m)
-        sel = np.flatnonzero(block.k % self.decimation == 0)
-        if sel.size:
-            m, publish = msg['joint_states'], pub['joint_states'].publish
-            pos = np.column_stack([block.crank_angle, block.coupler_angle, block.rocker_angle])
-            vel = np.column_stack([block.crank_speed, block.coupler_speed, block.rocker_speed])
-            for k, p_, v_, tq in zip(sel.tolist(), pos[sel].tolist(), vel[sel].tolist(),
-                                     block.crank_torque[sel].tolist()):
-                m.header.stamp.sec, m.header.stamp.nanosec = stamps[k]
-                m.position, m.velocity, m.effort = p_, v_, [tq, 0.0, 0.0]
-                publish(m)
+            m = msg[name]                       # fallback: message objects
+            self._send(name, publish, (with_row(m, divmod(ns, _NS), row) for ns, row in
+                                       zip(block.stamp_ns.tolist(), values.tolist())))
+        if block.torque_pending is not None:
+            self._joint_blocks.append(block)
+        first = self._joint_blocks[0].t[0] if self._joint_blocks else None
+        if first is not None and (final or block.t[-1] - first >= JOINT_BATCH_S):
+            self.stream.fill_torque(self._joint_blocks)
+            for b in self._joint_blocks:
+                self._publish_joint_states(b)
+            self._joint_blocks = []
         for ns, ideal_t in zip(block.trigger_stamp_ns.tolist(), block.trigger_ideal_t.tolist()):
             tr = TimeReference(source='crank_zero_index')
             tr.header.frame_id = 'crank'
-            _stamp(tr.header, ns)
+            stamp(tr.header, ns)
             ideal_ns = self.stream.start_time_ns + int(round(ideal_t * _NS))
             tr.time_ref.sec, tr.time_ref.nanosec = divmod(ideal_ns, _NS)
-            pub['trigger'].publish(tr)
+            self._send('trigger', pub['trigger'].publish, (tr,))
         if 'clock' in pub:
             c = Clock()
             c.clock.sec, c.clock.nanosec = divmod(
                 self.stream.start_time_ns + int(round(self.stream.time_s * _NS)), _NS)
-            pub['clock'].publish(c)
+            self._send('clock', pub['clock'].publish, (c,))
 
     # ------------------------------------------------------------------ reporting
     def status(self):
@@ -300,8 +297,10 @@ class SimNode(Node):
                'real_time_factor_achieved': (sim - iv['sim']) / wall,
                'real_time_factor_mean': sim / max(now - self._wall0, 1e-9),
                'overruns': s['overruns'], 'overruns_interval': s['overruns'] - iv['overruns'],
+               'publish_errors': s['publish_errors'],
+               'publish_errors_interval': s['publish_errors'] - iv['publish_errors'],
                'worst_lateness_s': s['worst_lateness_s'], 'longest_tick_s': s['longest_tick_s'],
-               'cpu_fraction_ticks': (s['cpu_s'] - iv['cpu_s']) / wall,
+               'cpu_fraction': (time.process_time() - iv['cpu']) / wall,
                'rpm_setpoint': self.stream.rpm_setpoint,
                'rpm_mean': float(self.stream.drive.mean_speed(sim))}
         return out
@@ -310,21 +309,28 @@ class SimNode(Node):
         if self._wall0 is None:
             return
         out = self.status()
-        self._pub['status'].publish(String(data=json.dumps(out)))
+        self._send('status', self._pub['status'].publish, (String(data=json.dumps(out)),))
         if out['overruns_interval']:
             self.get_logger().warning(
                 f'{out["overruns_interval"]} tick(s) overran the {self.params["block_period_s"]:g}'
                 f' s period (longest {out["longest_tick_s"]:.3f} s); worst lateness '
                 f'{out["worst_lateness_s"]:.3f} s, achieved real-time factor '
                 f'{out["real_time_factor_achieved"]:.3f}')
-        self._interval = dict(self._stats, wall=time.monotonic(), sim=self.stream.time_s)
+        if out['publish_errors_interval']:
+            self.get_logger().warning(f'{out["publish_errors_interval"]} message(s) could not be '
+                                      f'published (last: {self._last_publish_error})')
+        self._interval = dict(self._stats, wall=time.monotonic(), sim=self.stream.time_s,
+                              cpu=time.process_time())
 
     def destroy_node(self):
         if getattr(self, '_wall0', None) is not None:
             s = self._stats
-            self.get_logger().info(f'stopped at sim time {self.stream.time_s:.3f} s: '
-                                   f'{s["samples"]} samples, {s["overruns"]} overruns, worst '
-                                   f'lateness {s["worst_lateness_s"]:.3f} s')
+            line = (f'stopped at sim time {self.stream.time_s:.3f} s: {s["samples"]} samples, '
+                    f'{s["overruns"]} overruns, worst lateness {s["worst_lateness_s"]:.3f} s')
+            if self.context.ok():
+                self.get_logger().info(line)
+            else:                       # after SIGINT/SIGTERM rosout is gone with the context
+                print(f'[INFO] [{self.get_name()}]: {line}', file=sys.stderr)
         return super().destroy_node()
 
 
@@ -338,6 +344,11 @@ def main(args=None):
         rclpy.spin_until_future_complete(node, node.done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy's RCLError 'context is not valid': SIGINT/SIGTERM shut the context down between
+        # the executor's check and its wait; a clean stop all the same.  Anything else re-raises.
+        if rclpy.ok():
+            raise
     except FourbarError as exc:
         rclpy.logging.get_logger('sim_node').error(str(exc))
         code = 2
