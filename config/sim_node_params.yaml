@@ -13,4 +13,4 @@ sim_node:
     block_period_s: 0.05          # [s] timer period, one block of samples a tick
     start: steady                 # steady | rest
     publish_ideal: true           # <prefix>/ideal, one more message a sample
-    wait_for_subscribers: 2       # recorder and comparison on /fourbar/gauges before streaming
+    wait_for_subscribers: 1       # the recorder on every per-sample topic before streaming

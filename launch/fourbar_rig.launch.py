@@ -4,8 +4,8 @@
 
 Each node reads ``share/fourbar_rig/config/<node>_params.yaml`` (every key is one of that node's
 documented parameters); ``rig_config`` overrides the preset of the simulator and the comparison
-together.  The sim node waits for its two subscribers on /fourbar/gauges (recorder and
-comparison), so the recording starts with the first sample.
+together.  The sim node waits until the recorder subscribes to every per-sample topic, so the
+recording starts with the first sample (the comparison only needs whole revolutions).
 """
 import os
 
