@@ -24,7 +24,9 @@ or an unwritable ``output_dir`` is one error line and exit code 2; a full disk s
 recording keeping what was written, exit code 1.
 """
 import importlib
+import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -32,10 +34,14 @@ import rclpy.exceptions
 import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+try:                                         # Jazzy and later; Humble has none
+    from rclpy.experimental import EventsExecutor
+except ImportError:                          # pragma: no cover - Humble
+    EventsExecutor = None
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from fourbar_rig.errors import ConfigError, FourbarError
@@ -205,15 +211,17 @@ class RecorderNode(Node):
 
     def make_executor(self):
         """A new executor of the kind the ``executor`` parameter names, with this node added."""
-        cls = EventsExecutor if self.params['executor'] == 'events' else SingleThreadedExecutor
+        cls = (EventsExecutor if self.params['executor'] == 'events' and EventsExecutor
+               else SingleThreadedExecutor)
         executor = cls(context=self.context)
         executor.add_node(self)
         return executor
 
-    def spin_until_done(self, executor, timeout_s=None, step_s=0.1):
-        """Timed ``spin_once`` until ``done``, the context shuts down or ``timeout_s`` [s]."""
+    def spin_until_done(self, executor, timeout_s=None, step_s=0.1, stop=None):
+        """Timed ``spin_once`` until ``done``, the context shuts down, ``stop`` (an Event) is
+        set or ``timeout_s`` [s] passes."""
         end = None if timeout_s is None else time.monotonic() + timeout_s
-        while not self.done.done() and self.context.ok():
+        while not self.done.done() and self.context.ok() and not (stop and stop.is_set()):
             if end is not None and time.monotonic() >= end:
                 return False
             executor.spin_once(timeout_sec=step_s)
@@ -254,14 +262,20 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    """Entry point (jazzy talker shape); returns 0, 1 after a failed write, 2 on bad input."""
-    rclpy.init(args=args)
+    """Entry point (jazzy talker shape); returns 0, 1 after a failed write, 2 on bad input.
+
+    SIGINT and SIGTERM only set a flag that the spin loop reads within 0.1 s: rclpy's own
+    handlers would raise KeyboardInterrupt wherever the interpreter is -- in the middle of a
+    write or of opening the next split file -- and leave the bag half-finished."""
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node = executor = None
     code = 0
     try:
         node = RecorderNode()
         executor = node.make_executor()
-        node.spin_until_done(executor)
+        node.spin_until_done(executor, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -280,6 +294,8 @@ def main(args=None):
             if node.failure is not None:
                 code = 1
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 
