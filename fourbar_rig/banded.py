@@ -14,6 +14,11 @@ __all__ = ['BandedRevolution']
 import numpy as np
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 from scipy.sparse import csr_matrix
+try:                        # scipy's compiled y += A x, without the Python-level checks
+    from scipy.sparse._sparsetools import csr_matvec
+except ImportError:         # pragma: no cover - older scipy: the same through the public API
+    def csr_matvec(n_row, n_col, indptr, indices, data, x, y):
+        y += csr_matrix((data, indices, indptr), shape=(n_row, n_col)) @ x
 
 from .errors import SolverError
 from .linkage_fe import HALF_BAND
@@ -63,17 +68,25 @@ class BandedRevolution:
             self.piv.append(piv)
 
     def run(self, x0):
-        """States (K+1, 3n) over the revolution from x0 = (u, v, a)."""
-        md, n = self.model, self.model.n
+        """States (K+1, 3n) over the revolution from x0 = (u, v, a).
+
+        Each step's rows (u, v, a, a_next) are padded with one zero column (the constrained
+        DOF's slot of the element gather); the Newmark update of (u, v) is one (2 x 4) product
+        with those rows, and the sparse product calls scipy's compiled kernel directly."""
+        n = self.model.n
         be, ga = self.scheme.beta, self.scheme.gamma
-        X = np.zeros((len(self.dt) + 1, 3 * (n + 1)))          # padded rows [u 0 v 0 a 0]
-        X[0, :n], X[0, n + 1:2 * n + 1], X[0, 2 * n + 2:3 * n + 2] = x0[:n], x0[n:2 * n], x0[2 * n:]
-        u_, v_, a_ = slice(0, n), slice(n + 1, 2 * n + 1), slice(2 * n + 2, 3 * n + 2)
-        for k, dt in enumerate(self.dt):
-            x, y = X[k], X[k + 1]
-            a1, info = dgbtrs(self.lu[k], HALF_BAND, HALF_BAND, self.R[k] @ x + self.rf[k],
-                              self.piv[k])
-            y[u_] = x[u_] + dt * x[v_] + (dt * dt * (0.5 - be)) * x[a_] + (dt * dt * be) * a1
-            y[v_] = x[v_] + (dt * (1 - ga)) * x[a_] + (dt * ga) * a1
-            y[a_] = a1
-        return np.concatenate([X[:, u_], X[:, v_], X[:, a_]], axis=1)
+        K = len(self.dt)
+        X = np.zeros((K + 1, 4, n + 1))
+        X[0, :3, :n] = np.asarray(x0, float).reshape(3, n)
+        coef = np.array([[[1.0, dt, dt * dt * (0.5 - be), dt * dt * be],
+                          [0.0, 1.0, dt * (1 - ga), dt * ga]] for dt in self.dt])
+        rhs = np.empty(n)
+        for k in range(K):
+            x, R = X[k], self.R[k]
+            np.copyto(rhs, self.rf[k])
+            csr_matvec(n, 3 * (n + 1), R.indptr, R.indices, R.data, x[:3].reshape(-1), rhs)
+            a1, info = dgbtrs(self.lu[k], HALF_BAND, HALF_BAND, rhs, self.piv[k])
+            x[3, :n] = a1
+            np.dot(coef[k], x, out=X[k + 1, :2])
+            X[k + 1, 2, :n] = a1
+        return X[:, :3, :n].reshape(K + 1, 3 * n)
