@@ -18,18 +18,16 @@ speed. ``--simulated OTHER`` compares against OTHER's synchronous average instea
 For ``fourbar_rig/cli.py``: ``from .compare_cli import register_compare`` and append it to
 ``_EXTENSIONS`` (``register_compare(sub)`` adds the sub-command to an argparse subparsers).
 """
-import argparse
-import sys
 
 from fourbar_rig.comparison import Comparison
 from fourbar_rig.comparison_inputs import InputMap, feed, read_measured
 from fourbar_rig.comparison_report import build_report, summary_lines, write_report
 from fourbar_rig.config import load_config
-from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.errors import ConfigError
 from fourbar_rig.reference_trace import (QUANTITIES, FixedReference, ModelReference,
                                          ReferenceTrace, StreamReference)
 
-__all__ = ['register_compare', 'register', 'cmd_compare', 'compare_files', 'main']
+__all__ = ['register_compare', 'register', 'cmd_compare', 'compare_files']
 
 
 def _input_map(pairs):
@@ -133,22 +131,3 @@ def register_compare(sub):
 
 
 register = register_compare
-
-
-def main(argv=None):
-    """Stand-alone ``compare`` (what ``fourbar-rig compare`` runs once registered)."""
-    p = argparse.ArgumentParser(prog='fourbar-rig')
-    register_compare(p.add_subparsers(dest='command', required=True))
-    args = p.parse_args(argv)
-    try:
-        return args.func(args)
-    except FourbarError as exc:
-        print(f'fourbar-rig: error: {exc}', file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f'fourbar-rig: error: {exc.filename or ""}: {exc.strerror or exc}', file=sys.stderr)
-        return 2
-
-
-if __name__ == '__main__':
-    sys.exit(main())

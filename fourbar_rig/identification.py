@@ -23,7 +23,7 @@ from scipy.optimize import least_squares, nnls, curve_fit
 from scipy.signal import find_peaks
 
 from fourbar_rig.errors import ConfigError, DataError
-from fourbar_rig.material import Material, prony_creep_compliance, prony_relaxation, stress_history
+from fourbar_rig.material import Material, stress_history
 
 __all__ = ['TestData', 'make_test_data', 'read_test_csv', 'FitResult', 'predict', 'fit_prony',
            'fit_sls', 'fit_model', 'RingdownEstimate', 'ringdown_estimate',

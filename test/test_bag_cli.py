@@ -4,7 +4,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 import csv
 
-import yaml
 
 from fourbar_rig.cli import main
 from fourbar_rig.config import load_config

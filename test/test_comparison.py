@@ -12,7 +12,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fourbar_rig.compare_cli import _input_map, main as compare_main
+from fourbar_rig.cli import main as compare_main
+from fourbar_rig.compare_cli import _input_map
 from fourbar_rig.comparison import Comparison
 from fourbar_rig.comparison_inputs import (InputMap, MeasuredRecord, feed, pulse_edges, read_csv,
                                           read_mcap)

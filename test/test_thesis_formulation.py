@@ -7,7 +7,6 @@ global residual equals P^T times the link-frame one)."""
 import copy
 
 import numpy as np
-import pytest
 
 from fourbar_rig import beam
 from fourbar_rig.config import load_config, parse_config
