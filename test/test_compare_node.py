@@ -21,7 +21,6 @@ import time
 
 import pytest
 import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -32,23 +31,13 @@ from fourbar_rig.compare_cli import compare_files
 from fourbar_rig.compare_params import SCORE_FIELDS
 from fourbar_rig.mcap_io import bag_info
 from fourbar_rig.nodes.compare_node import CompareNode
-from fourbar_rig.testing import replay_bag
+from fourbar_rig.nodes.testing import replay_bag
 
 DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '63'))
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GOLDEN = os.path.join(REPO, 'test', 'data', 'golden_steel.mcap')
 CAL = 0.05                     # the golden recording's calibration gain error
 TOPICS = ['/fourbar/gauges_measured', '/fourbar/ideal', '/fourbar/trigger']
-
-
-@pytest.fixture
-def context():
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    try:
-        yield ctx
-    finally:
-        rclpy.shutdown(context=ctx)
 
 
 def spin_until(executor, condition, timeout_s):

@@ -13,7 +13,6 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -27,15 +26,9 @@ ROSDEP = {'rclpy': 'rclpy', 'std_msgs': 'std_msgs', 'sensor_msgs': 'sensor_msgs'
           'scipy': 'python3-scipy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
           'tqdm': 'python3-tqdm', 'zstandard': 'python3-zstandard', 'lz4': 'python3-lz4',
           'pytest': 'python3-pytest'}
+from conftest import installed_prefix  # noqa: E402
+
 PIP_ONLY = {'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support', 'rosbags': 'rosbags'}
-
-
-def installed_prefix():
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    try:
-        return Path(get_package_prefix('fourbar_rig'))
-    except PackageNotFoundError:
-        pytest.skip('fourbar_rig is not installed in AMENT_PREFIX_PATH (run make install)')
 
 
 def test_installed_layout():

@@ -1,4 +1,4 @@
-"""Bag replay (fourbar_rig.testing.replay_bag, player_node.main_play): bytes and timing.
+"""Bag replay (fourbar_rig.nodes.testing.replay_bag, player_node.main_play): bytes and timing.
 
 A bag written by the ROS-free writer is replayed onto an isolated domain and received by a raw
 subscription in the test: every message arrives once, byte for byte, in order, and the spacing
@@ -11,7 +11,6 @@ import time
 
 import pytest
 import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
@@ -19,7 +18,7 @@ from std_msgs.msg import String
 
 from fourbar_rig.errors import BagError
 from fourbar_rig.mcap_io import DEFAULT_QOS, BagWriter
-from fourbar_rig.testing import replay_bag
+from fourbar_rig.nodes.testing import replay_bag
 
 DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '41'))
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -52,16 +51,6 @@ def bag(tmp_path):
             w.write('/fourbar/chatter', cdr(String(data=f'msg {k}')), t0 + k * SPACING,
                     t0 + k * SPACING)
     return path
-
-
-@pytest.fixture
-def context():
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    try:
-        yield ctx
-    finally:
-        rclpy.shutdown(context=ctx)
 
 
 @pytest.mark.parametrize('rate', [1.0, 2.0])

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
+from conftest import installed_prefix
 from fourbar_rig.bag_reader import bag_info, iter_bag_messages
 from fourbar_rig.rig_cli import run_rig
 
@@ -15,11 +16,7 @@ RATE = 2751.2
 
 @pytest.fixture(scope='module')
 def rig_run(tmp_path_factory):
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    try:
-        get_package_prefix('fourbar_rig')
-    except PackageNotFoundError:
-        pytest.skip('fourbar_rig is not installed in AMENT_PREFIX_PATH (run make install)')
+    installed_prefix()
     out = tmp_path_factory.mktemp('rig') / 'run'
     domain = 60 + os.getpid() % 30
     lines = []

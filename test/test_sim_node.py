@@ -23,7 +23,6 @@ rclpy = pytest.importorskip('rclpy')
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -32,6 +31,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState, TimeReference  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from conftest import installed_prefix  # noqa: E402
 from fourbar_rig.config import load_config  # noqa: E402
 from fourbar_rig.nodes.sim_node import SimNode  # noqa: E402
 from fourbar_rig.realtime import LINKS, RigStream  # noqa: E402
@@ -120,16 +120,6 @@ def close(a, b, rel=1e-8):
 
 
 # ---------------------------------------------------------------------- in this process
-@pytest.fixture
-def ros_context():
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    try:
-        yield ctx
-    finally:
-        rclpy.shutdown(context=ctx)
-
-
 def start_in_process(ctx, prefix, **params):
     overrides = [Parameter(k, value=v) for k, v in dict(
         topic_prefix=prefix, sample_rate_hz=500.0, joint_state_rate_hz=50.0,
@@ -240,12 +230,7 @@ def test_in_process_bad_parameters_raise_one_config_error(ros_context):
 
 # ---------------------------------------------------------------------- installed executable
 def installed_sim_node():
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    try:
-        prefix = get_package_prefix('fourbar_rig')
-    except PackageNotFoundError:
-        pytest.skip('fourbar_rig is not installed in AMENT_PREFIX_PATH (run make install)')
-    exe = Path(prefix) / 'lib' / 'fourbar_rig' / 'sim_node'
+    exe = installed_prefix() / 'lib' / 'fourbar_rig' / 'sim_node'
     assert exe.is_file() and os.access(exe, os.X_OK), f'{exe} missing or not executable'
     return exe
 
