@@ -45,8 +45,13 @@ def _environment(domain):
 def run_rig(config='steel_realistic', duration=6.0, out=None, domain=None, log=print):
     """Run the rig; returns (bag dir, report json, overlay png, report dict)."""
     from .compare_cli import compare_files, summary_lines
+    from .comparison_inputs import InputMap
     from .config import load_config
-    load_config(config)                                   # bad config: one error, no processes
+    cfg = load_config(config)                             # bad config: one error, no processes
+    # the measured channels: after the instrumentation chain if the preset has one, else the
+    # model's gauges (an ideal rig)
+    imap = InputMap() if cfg.instrumentation is not None else InputMap(
+        gauges_topic='/fourbar/gauges')
     if duration <= 0:
         raise FourbarError(f'duration = {duration!r} s must be positive')
     out = Path(out or time.strftime('rig-run-%Y%m%d-%H%M%S')).resolve()
@@ -82,7 +87,7 @@ def run_rig(config='steel_realistic', duration=6.0, out=None, domain=None, log=p
         for fh in logs.values():
             fh.close()
     log(f'bag: {bag}')
-    report, jpath, ppath = compare_files(str(bag), config, str(out / 'report'))
+    report, jpath, ppath = compare_files(str(bag), config, str(out / 'report'), input_map=imap)
     for line in summary_lines(report):
         log(line)
     log(f'report: {jpath}')
