@@ -178,3 +178,15 @@ def test_banded_stepping_equals_the_dense_maps():
     ref = sa.gauges['coupler']['w']
     assert np.max(np.abs(sb.gauges['coupler']['w'] - ref)) < 1e-6 * np.max(np.abs(ref))
     assert sb.periodicity_residual < 1e-6
+
+
+def test_a_time_step_equal_to_one_degree_gives_the_same_run():
+    w = 342 * 2 * np.pi / 60
+    by_angle = Simulation(cfg_with()).steady_state()
+    by_time = Simulation(cfg_with(integration__step_deg=1.0,
+                                  integration__step_s=np.radians(1.0) / w)).steady_state()
+    assert by_time.steps_per_rev == 360
+    assert np.allclose(by_time.gauges['coupler']['w'], by_angle.gauges['coupler']['w'],
+                       rtol=1e-9, atol=1e-12)
+    coarse = Simulation(cfg_with(integration__step_s=2 * np.radians(1.0) / w)).steady_state()
+    assert coarse.steps_per_rev == 180
