@@ -25,6 +25,7 @@ from fourbar_rig.comparison_inputs import InputMap
 from fourbar_rig.comparison_report import json_safe
 from fourbar_rig.comparison_state import LINKS
 from fourbar_rig.config import load_config
+from fourbar_rig.node_params import check_against_defaults
 from fourbar_rig.errors import ConfigError, DataError
 from fourbar_rig.message_fields import parse_field
 from fourbar_rig.reference_trace import QUANTITIES, ModelReference, StreamReference
@@ -77,25 +78,7 @@ SCORE_FIELDS = (('index', 'start_s', 'period_s', 'rpm', 'mean_rpm', 'reference_r
 
 def validate_compare_params(params):
     """Check and normalise node parameters; ConfigError naming the first bad one."""
-    unknown = sorted(set(params) - set(COMPARE_DEFAULTS))
-    if unknown:
-        raise ConfigError(f'unknown compare_node parameter(s) {unknown}; known: '
-                          f'{sorted(COMPARE_DEFAULTS)}')
-    p = dict(COMPARE_DEFAULTS, **params)
-    for key, default in COMPARE_DEFAULTS.items():
-        v = p[key]
-        if isinstance(default, bool):
-            ok = isinstance(v, bool)
-        elif isinstance(default, int):
-            ok = isinstance(v, int) and not isinstance(v, bool)
-        elif isinstance(default, float):
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            v = float(v) if ok else v
-        else:
-            ok = isinstance(v, str)
-        if not ok:
-            raise ConfigError(f'parameter {key}={v!r} must be of type {type(default).__name__}')
-        p[key] = v
+    p = check_against_defaults(params, COMPARE_DEFAULTS, 'compare_node')
     for key, allowed in _CHOICES.items():
         if p[key] not in allowed:
             raise ConfigError(f'parameter {key}={p[key]!r} must be one of {list(allowed)}')

@@ -12,6 +12,7 @@ import yaml
 from fourbar_rig import __version__
 from fourbar_rig.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, MIN_SPLIT_SIZE, BagWriter
 from fourbar_rig.cdr_peek import StampGapCounter, float64_array_item, header_stamp_ns
+from fourbar_rig.node_params import check_against_defaults
 from fourbar_rig.errors import BagError, ConfigError
 from fourbar_rig.msgdefs import first_field_is_header
 
@@ -57,26 +58,7 @@ def _topic_name_ok(name):
 
 def validate_recorder_params(params):
     """Check and normalise recorder parameters; ConfigError naming the first bad one."""
-    unknown = sorted(set(params) - set(RECORDER_DEFAULTS))
-    if unknown:
-        raise ConfigError(f'unknown recorder parameter(s) {unknown}; known: '
-                          f'{sorted(RECORDER_DEFAULTS)}')
-    p = dict(RECORDER_DEFAULTS, **params)
-    for key, default in RECORDER_DEFAULTS.items():
-        v = p[key]
-        if isinstance(default, bool) or isinstance(default, str):
-            ok = isinstance(v, str)
-        elif isinstance(default, int):
-            ok = isinstance(v, int) and not isinstance(v, bool)
-        elif isinstance(default, float):
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
-            v = float(v) if ok else v
-        else:
-            ok = isinstance(v, (list, tuple)) and all(isinstance(x, str) for x in v)
-            v = list(v) if ok else v
-        if not ok:
-            raise ConfigError(f'parameter {key}={v!r} must be of type {type(default).__name__}')
-        p[key] = v
+    p = check_against_defaults(params, RECORDER_DEFAULTS, 'recorder')
     for key, allowed in _CHOICES.items():
         if p[key] not in allowed:
             raise ConfigError(f'parameter {key}={p[key]!r} must be one of {list(allowed)}')
