@@ -22,7 +22,12 @@ by its complex modulus at that harmonic.  The average alone fails on the pin ele
 stiffness turns with the links (B^T k B, ~1e9 N/m, 200-500 GMRES iterations measured): on the
 pin block S (FlexibleFourBar.pin_block) the preconditioner works in coordinates
 u_S = T(t) u~_S, T = L(t)^-T Lbar^T from the Cholesky factors of K_SS(t) and of its average,
-in which that block's stiffness is constant (10-20 iterations measured).  Memory: O(N n).
+in which that block's stiffness is constant.  T is upper triangular, so it mixes the DOFs
+ordered first and leaves the last nearly alone; those are the coupler's (S from the rocker
+side): the coupler's inner node couples to elements that shrink with the mesh while the pin
+element does not, and T's variation there leaked into the averaged system (steel preset, 32
+elements a span: 42 iterations in the natural order, 15 reversed; 9-20 for every preset and
+mesh measured).  Memory: O(N n).
 """
 
 __all__ = ['PeriodicSolution', 'cyclic_steady_state', 'gmres']
@@ -222,7 +227,7 @@ def _preconditioner(md: FlexibleFourBar, tr: Any, Mr: _Rows, Cr: _Rows, Kr: _Row
                     Wr: np.ndarray, N: int, h: float) -> Callable[[np.ndarray], np.ndarray]:
     """y ~ A^-1 r for the cyclic operator A (module docstring: the averaged system in the pin
     block's constant-stiffness coordinates, modal-diagonal per harmonic)."""
-    n, S = md.n, md.pin_block()
+    n, S = md.n, md.pin_block()[::-1]          # rocker side first: module docstring
     KS = Kr.dense(S)                                                   # (N, |S|, n)
     KSS = KS[:, :, S]
     KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
