@@ -76,12 +76,13 @@ class TorqueTerms:
         return self.kinetic + self.strain + self.damping + self.gravity + self.crank
 
 
-def _unit_rate(model: FlexibleFourBar, st: LinkageState) -> tuple:
+def _unit_rate(model: FlexibleFourBar, st: LinkageState, pins_only: bool = False) -> tuple:
     """(w' (T, n_el, 1), v_r' (T, n_el, 6), B' (T, n_el, 6, 6)): link rates, rigid nodal
-    velocities and pin-map derivative per unit crank rate (d/dtheta2)."""
+    velocities and pin-map derivative per unit crank rate (d/dtheta2); with ``pins_only``,
+    B' of the pin elements only (T, 2, 6, 6) (pin_element_maps)."""
     s1 = model.rigid(st.theta2, np.ones_like(np.asarray(st.theta2, float)), 0.0)
-    return (model.link_rates(s1)[1][..., None], model.rigid_nodal_velocities(s1),
-            model.pin_maps(s1)[1])
+    B1 = model.pin_element_maps(s1)[1] if pins_only else model.pin_maps(s1)[1]
+    return model.link_rates(s1)[1][..., None], model.rigid_nodal_velocities(s1), B1
 
 
 def _gyroscopic(model: FlexibleFourBar) -> np.ndarray:
@@ -145,11 +146,12 @@ def first_order_torque(model: FlexibleFourBar, st: LinkageState,
     tau = H @ (u, v, a) + h, H (T, 3n), h (T,) [N m] (module docstring).  Inertial only, so
     it holds for viscoelastic links too."""
     _, w, al = (x[..., None] for x in model.link_rates(st))
-    w1, vr1, B1 = _unit_rate(model, st)
-    Bp, Bd, Bdd = model.pin_maps(st)
+    w1, vr1, B1 = _unit_rate(model, st, pins_only=True)
+    Bp, Bd, Bdd = model.pin_element_maps(st)                   # (T, 2, 6, 6), pin elements
     ar = model.rigid_nodal_accelerations(st)
     g = _gravity(model, st, ar)
-    mv = lambda M, x: np.einsum('eij,tej->tei', M, x)
+    # M_e x_e for every element as one BLAS product per element over the instants
+    mv = lambda M, x: np.matmul(np.swapaxes(x, 0, 1), np.swapaxes(M, 1, 2)).swapaxes(0, 1)
     m, G = model.m, _gyroscopic(model)
     c_a = mv(m, vr1)                                          # on a_e
     c_q = -w ** 2 * c_a - w1 * mv(G, ar) - al * mv(G, vr1) + w1 * mv(G, g)   # on q_e
@@ -158,7 +160,7 @@ def first_order_torque(model: FlexibleFourBar, st: LinkageState,
     # on (u, v, a): B^T of each; the pin maps are the identity (Bd = Bdd = 0) off the pin
     rows = np.stack([c_q, c_v, c_a])
     p = model.pin_el
-    T_ = lambda B, c: np.einsum('teji,tej->tei', B[:, p], c[:, p])        # B^T c at the pin
+    T_ = lambda B, c: np.einsum('teji,tej->tei', B, c[:, p])              # B^T c at the pin
     rows[0][:, p] = T_(Bp, c_q) + T_(B1, c_B) + T_(Bd, c_v) + T_(Bdd, c_a)
     rows[1][:, p] = T_(Bp, c_v) + 2.0 * T_(Bd, c_a)
     rows[2][:, p] = T_(Bp, c_a)

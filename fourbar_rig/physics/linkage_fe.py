@@ -33,7 +33,7 @@ from fourbar_rig.physics import beam
 from fourbar_rig.physics.assembly import ElementAssembly
 from fourbar_rig.physics.kinematics import FourBar
 from fourbar_rig.physics.mesh import build_link_mesh
-from fourbar_rig.physics.static import static_solve
+from fourbar_rig.physics.static import StaticCondensation
 from fourbar_rig.physics.viscoelastic import ViscoLayout
 from fourbar_rig.config import RigConfig
 from fourbar_rig.physics.kinematics import LinkageState
@@ -51,7 +51,6 @@ class Terms:
     K: np.ndarray
     f: np.ndarray          # (n_el, 6) loads
     Bp: np.ndarray         # (n_el, 6, 6) gathered -> true local element DOFs
-    Bd: np.ndarray         # its time derivative
     state: object          # LinkageState (scalars)
 
 
@@ -67,7 +66,13 @@ def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
     matrices (..., 6, 6), w, a, F of shape (..., 1, 1).  Shared by the linkage and
     fourbar_rig.physics.rotating_beam (the spin-up benchmark), so both run the same terms.
     """
-    return c + 2.0 * w * G, k + F * kg1 + a * G - w ** 2 * N + w * cD
+    K = np.multiply(F, kg1, out=np.empty(np.broadcast_shapes(
+        *(np.shape(x) for x in (k, kg1, G, N, cD, w, a, F)))))
+    K += k                              # in place: one pass a term, the same sums in order
+    K += a * G
+    K -= (w * w) * N
+    K += w * cD
+    return c + 2.0 * w * G, K
 
 
 class FlexibleFourBar(ElementAssembly):
@@ -107,6 +112,7 @@ class FlexibleFourBar(ElementAssembly):
         self._band_index()
         self.visco = ViscoLayout(self, cfg.model.viscoelastic_update)
         self.state_size = 3 * self.n + self.visco.size
+        self._static: StaticCondensation | None = None     # built on first use
 
     # ----------------------------------------------------------------- numbering
     def _number_dofs(self, ne_c: int, ne_r: int) -> None:
@@ -166,21 +172,31 @@ class FlexibleFourBar(ElementAssembly):
     def pin_maps(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bp and its first two time derivatives, (T, n_el, 6, 6): gathered -> true local DOFs.
 
-        Identity except at the pin elements, whose translations at B are R^T U.
+        Identity except at the pin elements, whose translations at B are R^T U (pin_element_maps).
         """
-        th, w, a = self.link_rates(st)
+        pins = np.stack(self.pin_element_maps(st))          # (3, T, 2, 6, 6)
+        full = np.zeros(pins.shape[:2] + (self.n_el, 6, 6))
+        full[0] = np.eye(6)
+        full[:, :, self.pin_el] = pins
+        return full[0], full[1], full[2]
+
+    def pin_element_maps(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """pin_maps of the pin elements (pin_el) only, each (T, 2, 6, 6): the other elements'
+        are the identity and zeros, so products with them are skipped."""
+        th, w, a = (np.stack(np.broadcast_arrays(*np.atleast_1d(x3, x4)), -1)
+                    for x3, x4 in ((st.theta3, st.theta4), (st.omega3, st.omega4),
+                                   (st.alpha3, st.alpha4)))    # coupler, rocker: pin_el
         T = th.shape[0]
-        Bp = np.broadcast_to(np.eye(6), (T, self.n_el, 6, 6)).copy()
-        Bd = np.zeros((T, self.n_el, 6, 6))
-        Bdd = np.zeros((T, self.n_el, 6, 6))
-        p = self.pin_el
-        c, s = np.cos(th[:, p]), np.sin(th[:, p])
+        c, s = np.cos(th), np.sin(th)
         RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)      # (T, 2, 2, 2)
-        wp, ap = w[:, p, None, None], a[:, p, None, None]
-        Bp[:, p, 3:5, 3:5] = RT
-        Bd[:, p, 3:5, 3:5] = -wp * (_J2 @ RT)
-        Bdd[:, p, 3:5, 3:5] = -ap * (_J2 @ RT) - wp ** 2 * RT
-        return Bp, Bd, Bdd
+        JRT = _J2 @ RT
+        wp, ap = w[..., None, None], a[..., None, None]
+        B = np.zeros((3, T, 2, 6, 6))
+        B[0] = np.eye(6)
+        B[0, ..., 3:5, 3:5] = RT
+        B[1, ..., 3:5, 3:5] = -wp * JRT
+        B[2, ..., 3:5, 3:5] = -ap * JRT - wp ** 2 * RT
+        return B[0], B[1], B[2]
 
     def rigid_nodal_accelerations(self, st: LinkageState) -> np.ndarray:
         """Rigid-body accelerations of every element's nodes in its link frame, (T, n_el, 6)."""
@@ -233,38 +249,43 @@ class FlexibleFourBar(ElementAssembly):
             k = k * np.asarray(k_scale)[..., idx, None, None]
         Cl, Kl = frame_matrices(self.c[idx], k, self.kg1[idx], G, self.N[idx], self.cD[idx],
                                 w4, a4, F[..., None, None])
-        Bp, Bd, Bdd = (x[:, idx] for x in self.pin_maps(st))
-        fl = self._loads(st, idx, Bp)
+        p = np.flatnonzero(np.isin(idx, self.pin_el))       # pin elements among idx
+        B, Bd, Bdd = (x[:, np.searchsorted(self.pin_el, idx[p])]
+                      for x in self.pin_element_maps(st))
+        Bp = np.broadcast_to(np.eye(6), Cl.shape).copy()
+        Bp[:, p] = B
+        fl = self._loads(st, idx, B, p)
         M = np.broadcast_to(m, Cl.shape).copy()
-        p = np.flatnonzero(np.isin(idx, self.pin_el))
         if len(p):
-            B, BT = Bp[:, p], np.swapaxes(Bp[:, p], -1, -2)
+            BT = np.swapaxes(B, -1, -2)
             mp = m[p]
             M[:, p] = BT @ mp @ B
-            Cp = BT @ (2.0 * mp @ Bd[:, p] + Cl[:, p] @ B)
-            Kp = BT @ (mp @ Bdd[:, p] + Cl[:, p] @ Bd[:, p] + Kl[:, p] @ B)
+            Cp = BT @ (2.0 * mp @ Bd + Cl[:, p] @ B)
+            Kp = BT @ (mp @ Bdd + Cl[:, p] @ Bd + Kl[:, p] @ B)
             Cl[:, p], Kl[:, p] = Cp, Kp
-        return Terms(M, Cl, Kl, fl, Bp, Bd, st)
+        return Terms(M, Cl, Kl, fl, Bp, st)
 
-    def _loads(self, st: LinkageState, idx: np.ndarray, Bp: np.ndarray) -> np.ndarray:
+    def _loads(self, st: LinkageState, idx: np.ndarray, Bpin: np.ndarray,
+               p: np.ndarray) -> np.ndarray:
         """Element loads -m a_r (+ m g), (T, n_e, 6), of elements idx in gathered coordinates
-        (Bp of those elements: B^T on the pin elements' loads)."""
+        (Bpin (T, len(p), 6, 6): the pin maps of the pin elements idx[p], B^T on their loads)."""
         m = self.m[idx]
         fl = -np.einsum('eij,tej->tei', m, self.rigid_nodal_accelerations(st)[:, idx])
         if any(self.cfg.model.gravity):
             fl = fl + np.einsum('eij,tej->tei', m, self.gravity_nodal(st)[:, idx])
-        p = np.flatnonzero(np.isin(idx, self.pin_el))
-        fl[:, p] = np.einsum('teji,tej->tei', Bp[:, p], fl[:, p])
+        fl[:, p] = np.einsum('teji,tej->tei', Bpin, fl[:, p])
         return fl
 
-    def local_displacements(self, u: np.ndarray, Bp: np.ndarray) -> np.ndarray:
+    def local_displacements(self, u: np.ndarray, Bp: np.ndarray, *,
+                            pins_only: bool = False) -> np.ndarray:
         """True local element DOFs of reduced displacements: u (T, n) with Bp (T, n_el, 6, 6)
-        of pin_maps (the identity off the pin elements) -> (T, n_el, 6)."""
+        of pin_maps (the identity off the pin elements), or with ``pins_only`` the pin
+        elements' maps (T, 2, 6, 6) of pin_element_maps -> (T, n_el, 6)."""
         u = np.atleast_2d(u)
         up = np.concatenate([u, np.zeros((u.shape[0], 1))], axis=1)
         q = up[:, self.dof]                        # Bp is I off the pin elements (pin_maps)
         p = self.pin_el
-        q[:, p] = np.einsum('teij,tej->tei', Bp[:, p], q[:, p])
+        q[:, p] = np.einsum('teij,tej->tei', Bp if pins_only else Bp[:, p], q[:, p])
         return q
 
     def axial_forces(self, q_local: np.ndarray) -> np.ndarray:
@@ -278,9 +299,12 @@ class FlexibleFourBar(ElementAssembly):
     def quasistatic_axial_forces(self, st: LinkageState) -> np.ndarray:
         """Axial forces [N], (T, n_el), of the static elastic response to the rigid-body
         inertia (and gravity) loads: K0 u = f, the linear model's geometric-stiffness force."""
-        Bp = self.pin_maps(st)[0]
-        u = static_solve(self, Bp, self.scatter(self._loads(st, np.arange(self.n_el), Bp)))
-        return self.axial_forces(self.local_displacements(u, Bp))
+        Bpin = self.pin_element_maps(st)[0]
+        f = self.scatter(self._loads(st, np.arange(self.n_el), Bpin, self.pin_el))
+        if self._static is None:       # depends on the element stiffnesses k only
+            self._static = StaticCondensation(self)
+        u = self._static.solve(Bpin, f)
+        return self.axial_forces(self.local_displacements(u, Bpin, pins_only=True))
 
     def pin_block(self) -> np.ndarray:
         """The DOFs of the two pin elements (sorted): the only rows and columns of the static

@@ -70,8 +70,7 @@ def compute_outputs(model: FlexibleFourBar, st: LinkageState, U: np.ndarray, V: 
     internal variables.  No output depends on the geometric stiffness' axial forces (the
     first-order torque is inertial), so none are asked for.
     """
-    Bp = model.pin_maps(st)[0]
-    q = model.local_displacements(U, Bp)
+    q = model.local_displacements(U, model.pin_element_maps(st)[0], pins_only=True)
     vl = model.visco
     hist, k_scale = None, None
     if vl.active and H is not None and H.shape[1]:

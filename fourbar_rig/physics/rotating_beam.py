@@ -108,7 +108,7 @@ class RotatingBeam(ElementAssembly):
         f = -np.einsum('eij,tej->tei', self.m, self.rigid_nodal_accelerations(st))
         M = np.broadcast_to(self.m, C.shape).copy()
         eye = np.broadcast_to(np.eye(6), C.shape)
-        return Terms(M, C, K, f, eye, np.zeros_like(C), st)
+        return Terms(M, C, K, f, eye, st)
 
     def quasistatic_axial_forces(self, st: HubState) -> np.ndarray:
         """Axial forces [N] (T, n_el) of the static response K0 u = f to the rigid-body loads."""

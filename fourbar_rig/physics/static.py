@@ -10,7 +10,7 @@ instant, solved vectorised over the instants.  Used for the quasistatic axial fo
 linear model's geometric stiffness), which needed a dense n x n solve an instant before.
 """
 
-__all__ = ['static_solve']
+__all__ = ['StaticCondensation']
 
 from typing import TYPE_CHECKING
 
@@ -21,42 +21,50 @@ if TYPE_CHECKING:      # the model calls this module: a type-only import, not a 
     from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
 
-def static_solve(model: 'FlexibleFourBar', Bp: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """u (T, n) with K0(t) u = f (T, n), K0 = B^T k B (static_stiffness) at each instant,
-    by condensation on the pin block S: the rest R of K0 does not change, so K_RR is
-    factorised once (Cholesky) and solved for every instant's load in one call; what is left
-    is one small (|S| x |S|) Schur system an instant, solved batched."""
-    n, S = model.n, model.pin_block()
-    R = np.setdiff1d(np.arange(n), S)
-    other = np.setdiff1d(np.arange(model.n_el), model.pin_el)
-    Kc = np.zeros((model.n_el, 6, 6))
-    Kc[other] = model.k[other]
-    Kc = model.dense(Kc)                                  # constant part, (n, n)
-    KRR = Kc[np.ix_(R, R)]                                # still banded (half-band 5)
-    rows, cols = np.nonzero(KRR)
-    u = int(np.max(cols - rows))
-    i = np.arange(len(R))
-    ab = np.zeros((u + 1, len(R)))
-    for d in range(u + 1):                                # upper band storage
-        ab[u - d, d:] = KRR[i[:len(R) - d], i[d:]]
-    f = np.atleast_2d(f)
-    Y = cho_solve_banded((cholesky_banded(ab), False),
-                         np.concatenate([f[:, R].T, Kc[np.ix_(R, S)]], axis=1))
-    Yf, Ys = Y[:, :f.shape[0]], Y[:, f.shape[0]:]         # K_RR^-1 f_R, K_RR^-1 K_RS
-    local = np.searchsorted(S, model.dof[model.pin_el])   # pin elements' DOFs within S
-    KSS = np.broadcast_to(Kc[np.ix_(S, S)] - Kc[np.ix_(S, R)] @ Ys,
-                          (f.shape[0], len(S), len(S))).copy()
-    Bs = Bp[:, model.pin_el]                              # (T, 2, 6, 6)
-    Kp = np.swapaxes(Bs, -1, -2) @ model.k[model.pin_el] @ Bs
-    for j in range(len(model.pin_el)):
-        ok = model.dof[model.pin_el[j]] < n
-        ix = local[j][ok]
-        KSS[:, ix[:, None], ix[None, :]] += Kp[:, j][:, ok][:, :, ok]
-    rhs = f[:, S] - (Kc[np.ix_(S, R)] @ Yf).T
-    u = np.empty_like(f)
-    u[:, S] = _solve_spd_batch(KSS, rhs)
-    u[:, R] = Yf.T - u[:, S] @ Ys.T
-    return u
+class StaticCondensation:
+    """The constant part of K0 = B^T k B condensed onto the pin block S (module docstring):
+    K_RR's banded Cholesky factor, K_RR^-1 K_RS and the Schur complement of the constant part,
+    computed once for a model (they depend on its element stiffnesses only)."""
+
+    def __init__(self, model: 'FlexibleFourBar') -> None:
+        n, S = model.n, model.pin_block()
+        R = np.setdiff1d(np.arange(n), S)
+        other = np.setdiff1d(np.arange(model.n_el), model.pin_el)
+        Kc = np.zeros((model.n_el, 6, 6))
+        Kc[other] = model.k[other]
+        Kc = model.dense(Kc)                                  # constant part, (n, n)
+        KRR = Kc[np.ix_(R, R)]                                # still banded (half-band 5)
+        rows, cols = np.nonzero(KRR)
+        u = int(np.max(cols - rows))
+        i = np.arange(len(R))
+        ab = np.zeros((u + 1, len(R)))
+        for d in range(u + 1):                                # upper band storage
+            ab[u - d, d:] = KRR[i[:len(R) - d], i[d:]]
+        self.model, self.S, self.R = model, S, R
+        self.factor = (cholesky_banded(ab), False)
+        self.Ys = cho_solve_banded(self.factor, Kc[np.ix_(R, S)])   # K_RR^-1 K_RS
+        self.KSR = Kc[np.ix_(S, R)]
+        self.KSS = Kc[np.ix_(S, S)] - self.KSR @ self.Ys
+        local = np.searchsorted(S, model.dof[model.pin_el])   # pin elements' DOFs within S
+        self.pin_dofs = [(local[j][ok], ok) for j, ok in enumerate(model.dof[model.pin_el] < n)]
+
+    def solve(self, Bpin: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """u (T, n) with K0(t) u = f (T, n), K0 = B^T k B (static_stiffness) at each instant,
+        Bpin (T, 2, 6, 6) the pin elements' B (FlexibleFourBar.pin_element_maps): K_RR solved
+        for every instant's load in one call, then one small (|S| x |S|) Schur system an
+        instant, solved batched."""
+        md, S, R = self.model, self.S, self.R
+        f = np.atleast_2d(f)
+        Yf = cho_solve_banded(self.factor, f[:, R].T)         # K_RR^-1 f_R
+        KSS = np.broadcast_to(self.KSS, (f.shape[0], len(S), len(S))).copy()
+        Kp = np.swapaxes(Bpin, -1, -2) @ md.k[md.pin_el] @ Bpin
+        for j, (ix, ok) in enumerate(self.pin_dofs):
+            KSS[:, ix[:, None], ix[None, :]] += Kp[:, j][:, ok][:, :, ok]
+        rhs = f[:, S] - (self.KSR @ Yf).T
+        u = np.empty_like(f)
+        u[:, S] = _solve_spd_batch(KSS, rhs)
+        u[:, R] = Yf.T - u[:, S] @ self.Ys.T
+        return u
 
 
 def _solve_spd_batch(A: np.ndarray, b: np.ndarray) -> np.ndarray:
