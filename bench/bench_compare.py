@@ -27,7 +27,8 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from fourbar_rig.comparison.engine import Comparison  # noqa: E402
-from fourbar_rig.comparison.inputs import InputMap, MeasuredRecord, feed  # noqa: E402
+from fourbar_rig.comparison.input_map import InputMap  # noqa: E402
+from fourbar_rig.comparison.measured import MeasuredRecord, feed  # noqa: E402
 from fourbar_rig.config import load_config  # noqa: E402
 from fourbar_rig.comparison.iso18571 import iso_rating  # noqa: E402
 from fourbar_rig.comparison.message_fields import extract  # noqa: E402

@@ -89,6 +89,26 @@ def test_the_comparison_up_to_its_json_report_loads_no_plotting_or_signal_librar
     assert p.returncode == 0, p.stdout + p.stderr
 
 
+def test_a_csv_comparison_reads_its_csv_without_the_mcap_library(tmp_path):
+    """`fourbar-rig compare run.csv` never loads the MCAP reader (issue 11: ~1 MiB of a process
+    budgeted at 100 MB); an MCAP recording still goes through it."""
+    csv = tmp_path / 'run.csv'
+    csv.write_text('time_s,coupler,rocker,trigger\n' + ''.join(
+        f'{k * 0.01},{1e-6 * k},{-1e-6 * k},{int(k % 4 == 1)}\n' for k in range(12)))
+    code = ('import sys\n'
+            'from fourbar_rig.cli.compare import _read\n'
+            'from fourbar_rig.comparison.input_map import InputMap\n'
+            'import fourbar_rig.comparison.engine, fourbar_rig.comparison.report\n'
+            f'rec = _read({str(csv)!r}, None, InputMap())\n'
+            'assert rec.triggers_s.tolist() == [0.01, 0.05, 0.09], rec.triggers_s\n'
+            'bad = sorted(m for m in sys.modules if m.split(".")[0] == "mcap"\n'
+            '             or m == "fourbar_rig.bag.reader")\n'
+            'print(bad); sys.exit(1 if bad else 0)')
+    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
+                       cwd=PKG.parent)
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
 def test_only_the_compiled_kernels_import_numba():
     """numba (~0.2 s, ~67 MiB) loads when a nonlinear model runs, not with any other module."""
     names = [module_name(p) for p in ALL if p.stem not in ('corotational', 'nonlinear_kernels')]

@@ -8,10 +8,10 @@ Synopsis::
                         [--dtw-band BAND] [--map KEY=VALUE ...]
 
 MEASURED, OTHER : an MCAP recording (``.mcap`` file or rosbag2 directory) or a CSV (columns in
-:mod:`fourbar_rig.comparison.inputs`). CONFIG : preset name or YAML, the model and the nominal
+:mod:`fourbar_rig.comparison.csv_input`). CONFIG : preset name or YAML, the model and the nominal
 speed. ``--simulated OTHER`` compares against OTHER's synchronous average instead of the model;
 ``--reference ideal`` against MEASURED's own ideal channels (MCAP). ``--map`` sets a field of
-:class:`fourbar_rig.comparison.inputs.InputMap` (topics, field paths, scale), e.g.
+:class:`fourbar_rig.comparison.input_map.InputMap` (topics, field paths, scale), e.g.
 ``--map coupler_field=data[3]``; the measured channels of an MCAP are
 ``/fourbar/gauges_measured`` when it has that topic, else ``/fourbar/gauges`` (``--map
 gauges_topic=...`` picks one). ``--dtw-band`` sets the ISO/TS 18571 DTW band: ``standard``
@@ -37,7 +37,7 @@ QUANTITY_CHOICES = ('strain', 'w_rel', 'w')
 
 
 def _input_map(pairs):
-    from fourbar_rig.comparison.inputs import InputMap
+    from fourbar_rig.comparison.input_map import InputMap
     fields = InputMap.__dataclass_fields__
     kw = {}
     for pair in pairs or ():
@@ -54,12 +54,23 @@ def _input_map(pairs):
     return InputMap(**kw)
 
 
+def _read(path, quantity, imap, with_reference=False):
+    """The measured record of a CSV or an MCAP recording.  A CSV is read without loading the
+    MCAP library (~1 MiB of the process' memory, issue 11's budget); anything else, and a CSV
+    asked for ideal channels (the error that it has none), goes through read_measured."""
+    if str(path).lower().endswith('.csv') and not with_reference and os.path.isfile(path):
+        from fourbar_rig.comparison.csv_input import read_csv
+        return read_csv(path, quantity)
+    from fourbar_rig.comparison.inputs import read_measured
+    return read_measured(path, quantity, imap, with_reference)
+
+
 def _average_of(path, quantity, imap, n_grid):
     """FixedReference of another recording's synchronous average, and its Comparison."""
     from fourbar_rig.comparison.engine import Comparison
-    from fourbar_rig.comparison.inputs import feed, read_measured
+    from fourbar_rig.comparison.measured import feed
     from fourbar_rig.comparison.reference_trace import FixedReference, ReferenceTrace
-    rec = read_measured(path, quantity, imap)
+    rec = _read(path, quantity, imap)
     comp = Comparison(None, quantity=quantity, n_grid=n_grid)
     feed(comp, rec)
     if not comp.average.count.all():
@@ -79,8 +90,9 @@ def compare_files(measured: str | os.PathLike[str], config: str,
     """Run one offline comparison; returns (report dict, json path, png path).
     dtw_band : DtwBand or its text (see the module docstring)."""
     from fourbar_rig.comparison.engine import Comparison
-    from fourbar_rig.comparison.inputs import InputMap, feed, read_measured
+    from fourbar_rig.comparison.input_map import InputMap
     from fourbar_rig.comparison.iso18571 import DtwBand
+    from fourbar_rig.comparison.measured import feed
     from fourbar_rig.comparison.reference_trace import ModelReference, StreamReference
     from fourbar_rig.comparison.report import build_report, write_report
     from fourbar_rig.config import load_config
@@ -93,7 +105,7 @@ def compare_files(measured: str | os.PathLike[str], config: str,
     imap = input_map or InputMap()
     if simulated is not None and reference != 'model':
         raise ConfigError('--simulated and --reference ideal exclude each other')
-    rec = read_measured(measured, quantity, imap, with_reference=reference == 'ideal')
+    rec = _read(measured, quantity, imap, with_reference=reference == 'ideal')
     q = quantity or rec.quantity or 'strain'
     extra, other = {}, None
     if simulated is not None:

@@ -60,7 +60,7 @@ def run_rig(config: str = 'steel_realistic', duration: float = 6.0,
     or (host, port) of the live view."""
     from fourbar_rig.cli.compare import compare_files
     from fourbar_rig.comparison.report import summary_lines
-    from fourbar_rig.comparison.inputs import InputMap
+    from fourbar_rig.comparison.input_map import InputMap
     from fourbar_rig.config import load_config
     cfg = load_config(config)                             # bad config: one error, no processes
     # the measured channels: after the instrumentation chain if the preset has one, else the

@@ -1,21 +1,5 @@
-"""Inputs of the comparison (ROS-free): a CSV from an acquisition system, or an MCAP recording.
-
-CSV (``*.csv``), exactly:
-
-* optional leading lines starting with ``#``; one of them may be ``# quantity: strain`` (or
-  ``w_rel``, ``w``), which must agree with the quantity asked for;
-* a header row naming the columns (comma-separated, case and surrounding blanks ignored):
-  ``time_s`` sample time [s], finite and strictly increasing; ``coupler`` and ``rocker`` the
-  two midspan gauge channels in the quantity's SI unit (strain as a plain ratio, 1e-4 = 100 µε;
-  ``w_rel`` in m), an empty cell or ``nan`` for a missing sample; and exactly one trigger column:
-  ``trigger``, a 0/1 pulse sampled with the channels (a sample is high when > 0.5; each
-  low-to-high step is one trigger at that sample's time; a pulse already high on the first row
-  is not counted), or ``trigger_time_s``, the trigger instants [s] in its first rows and empty
-  cells below;
-* one row per sample, as many cells as the header; other columns are ignored.
-
-A malformed or truncated file is one :class:`fourbar_rig.errors.DataError` naming the file, the
-line and what is wrong.
+"""Inputs of the comparison (ROS-free): an MCAP recording, or by its suffix a CSV
+(:mod:`fourbar_rig.comparison.csv_input`, where its layout is specified).
 
 MCAP (a ``.mcap`` file or a rosbag2 directory, via :mod:`fourbar_rig.bag.reader`): the topics and
 the fields that carry time, channels and triggers are an :class:`InputMap` of field paths
@@ -24,248 +8,20 @@ The measured channels by default (``gauges_topic = 'auto'``): ``<prefix>/gauges_
 the recording has it (a preset with instrumentation), else ``<prefix>/gauges`` (the model's
 exact gauges), ``<prefix>`` being the trigger topic's namespace; the record says which.
 """
-import csv
+
+__all__ = ['read_mcap', 'read_measured']
+
 import os
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from fourbar_rig.bag.reader import MAGIC, bag_info, iter_bag_messages
+from fourbar_rig.comparison.csv_input import read_csv
+from fourbar_rig.comparison.input_map import InputMap
+from fourbar_rig.comparison.measured import MeasuredRecord
+from fourbar_rig.comparison.state import LINKS, MAX_SAMPLE_MAGNITUDE, out_of_range
 from fourbar_rig.errors import BagError, DataError
-from fourbar_rig.comparison.message_fields import compile_field
-from fourbar_rig.comparison.reference_trace import QUANTITIES
-from fourbar_rig.comparison.state import LINKS, MAX_SAMPLE_MAGNITUDE, RevolutionScore, out_of_range
 from fourbar_rig.yaml_io import load_yaml_text
-
-if TYPE_CHECKING:      # the engine is fed, not imported: inputs stay light
-    from fourbar_rig.comparison.engine import Comparison
-
-AUTO = 'auto'      # gauges_topic: <prefix>/gauges_measured when present, else <prefix>/gauges
-
-__all__ = ['AUTO', 'MeasuredRecord', 'InputMap', 'read_csv', 'read_mcap', 'read_measured', 'feed',
-           'pulse_edges']
-
-
-@dataclass
-class MeasuredRecord:
-    """A record: t_s (n,) [s], values (n, 2) coupler/rocker [quantity unit], triggers_s (m,) [s],
-    quantity (str or None if the file does not say), label, and optionally a reference stream
-    (ref_t_s, ref_values) and the recording's rig configuration name."""
-
-    t_s: np.ndarray
-    values: np.ndarray
-    triggers_s: np.ndarray
-    quantity: str | None = None
-    label: str = ''
-    ref_t_s: np.ndarray | None = None
-    ref_values: np.ndarray | None = None
-    config_name: str = ''
-    notes: list = field(default_factory=list)
-    channels: str = ''            # where the measured channels came from (topic or CSV columns)
-
-
-@dataclass(frozen=True)
-class InputMap:
-    """Where the comparison finds its inputs in messages (field paths: `message_fields`).
-
-    Defaults are what ``fourbar_rig.nodes.sim_node`` publishes: gauges_topic ``'auto'`` (see
-    :meth:`gauges_candidates`: ``/fourbar/gauges_measured`` if present, else ``/fourbar/gauges``)
-    sensor_msgs/JointState, one a sample, stamp = sample time, position named
-    ``coupler_strain``/``rocker_strain`` [1] (beside ``*_volts``); ``/fourbar/trigger``
-    sensor_msgs/TimeReference, header.stamp = the pulse as the pickup reports it; and the ideal
-    model on ``/fourbar/ideal`` (JointState, ``coupler_strain`` ... ``rocker_w_rel``). For
-    ``w_rel`` set the ideal fields to ``position[coupler_w_rel]``, ``position[rocker_w_rel]``;
-    for the ideal strain on ``/fourbar/gauges`` use ``position[coupler]``.
-    """
-
-    gauges_topic: str = 'auto'    # or a topic name
-    time_field: str = 'header.stamp'
-    coupler_field: str = 'position[coupler_strain]'
-    rocker_field: str = 'position[rocker_strain]'
-    trigger_topic: str = '/fourbar/trigger'
-    trigger_field: str = 'header.stamp'
-    ideal_topic: str = '/fourbar/ideal'
-    ideal_time_field: str = 'header.stamp'
-    ideal_coupler_field: str = 'position[coupler_strain]'
-    ideal_rocker_field: str = 'position[rocker_strain]'
-    scale: float = 1.0            # measured value [quantity unit] = scale * field value
-
-    def __post_init__(self):
-        readers = {}
-        for name in ('time_field', 'coupler_field', 'rocker_field', 'trigger_field',
-                     'ideal_time_field', 'ideal_coupler_field', 'ideal_rocker_field'):
-            try:
-                readers[name] = compile_field(getattr(self, name))
-            except DataError as exc:
-                raise DataError(f'{name}: {exc}') from None
-        object.__setattr__(self, '_readers', readers)
-        for name in ('gauges_topic', 'trigger_topic', 'ideal_topic'):
-            if name == 'gauges_topic' and self.gauges_topic == AUTO:
-                continue
-            if not str(getattr(self, name)).startswith('/'):
-                raise DataError(f'{name} = {getattr(self, name)!r} must be an absolute topic '
-                                f'name, e.g. /fourbar/trigger')
-        if not (np.isfinite(self.scale) and self.scale != 0):
-            raise DataError(f'scale = {self.scale!r} must be a finite, non-zero factor')
-
-    def gauges_candidates(self) -> tuple[str, ...]:
-        """The measured-channel topics in order of preference: with gauges_topic 'auto',
-        ``<prefix>/gauges_measured`` then ``<prefix>/gauges`` (``<prefix>`` = the trigger
-        topic's namespace, '/fourbar' by default); else gauges_topic alone."""
-        if self.gauges_topic != AUTO:
-            return (self.gauges_topic,)
-        prefix = self.trigger_topic.rsplit('/', 1)[0]
-        return (f'{prefix}/gauges_measured', f'{prefix}/gauges')
-
-    def pick_gauges(self, available: Iterable[str]) -> str | None:
-        """The first of :meth:`gauges_candidates` among ``available`` topics, or None."""
-        have = set(available)
-        return next((t for t in self.gauges_candidates() if t in have), None)
-
-    def sample_lists(self, msg: object, log_time_s: float, ideal: bool = False
-                     ) -> tuple[list[float], list[float], list[float]]:
-        """(times [s], coupler, rocker) of one gauge message as equal-length lists of floats
-        (values times ``scale`` for the measured channels)."""
-        rd = self._readers  # type: ignore[attr-defined]   # set in __post_init__ (frozen)
-        p = ('ideal_time_field', 'ideal_coupler_field', 'ideal_rocker_field') if ideal else \
-            ('time_field', 'coupler_field', 'rocker_field')
-        t, c, r = rd[p[0]](msg, log_time_s), rd[p[1]](msg, log_time_s), rd[p[2]](msg, log_time_s)
-        if not len(t) == len(c) == len(r):
-            raise DataError(f'{p[0]}, {p[1]}, {p[2]} give {len(t)}, {len(c)}, {len(r)} values '
-                            f'in one message; they must match')
-        if not ideal and self.scale != 1.0:
-            c, r = [x * self.scale for x in c], [x * self.scale for x in r]
-        return t, c, r
-
-    def samples(self, msg: object, log_time_s: float,
-                ideal: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """(t (k,) [s], values (k, 2)) of one gauge message."""
-        t, c, r = self.sample_lists(msg, log_time_s, ideal)
-        return np.asarray(t, dtype=float), np.column_stack([c, r]).reshape(len(t), 2)
-
-    def triggers(self, msg: object, log_time_s: float) -> list[float]:
-        """Trigger instants [s] in one trigger message, as a list of floats."""
-        return self._readers['trigger_field'](msg, log_time_s)  # type: ignore[attr-defined]
-
-
-def pulse_edges(t_s: ArrayLike, level: ArrayLike) -> np.ndarray:
-    """Times [s] of the low-to-high steps of a 0/1 pulse column (high when > 0.5)."""
-    high = np.asarray(level, dtype=float) > 0.5
-    return np.asarray(t_s, dtype=float)[1:][high[1:] & ~high[:-1]]
-
-
-MAX_CSV_MAGNITUDE = MAX_SAMPLE_MAGNITUDE    # largest magnitude a CSV cell may have
-MAX_CSV_FIELD = csv.field_size_limit()   # characters a cell may have (131,072)
-
-
-def _number(cell, path, line, column, allow_empty):
-    s = cell.strip()
-    if s == '' or s.lower() == 'nan':
-        if allow_empty:
-            return np.nan
-        raise DataError(f'{path} line {line}: column {column} is empty; it needs a number')
-    shown = s if len(s) <= 40 else s[:37] + '...'
-    try:
-        v = float(s)
-    except ValueError:
-        raise DataError(f'{path} line {line}: column {column} = {shown!r} is not a number') \
-            from None
-    if not abs(v) <= MAX_CSV_MAGNITUDE:
-        raise DataError(f'{path} line {line}: column {column} = {shown} is not finite or beyond '
-                        f'+-{MAX_CSV_MAGNITUDE:g} (SI units: strain as a ratio, w_rel in m, '
-                        f'time in s)')
-    return v
-
-
-def _rows(reader, path):
-    """Rows of a csv.reader; a non-UTF-8 byte or an oversized field is one DataError."""
-    while True:
-        try:
-            row = next(reader)
-        except StopIteration:
-            return
-        except UnicodeDecodeError as exc:
-            raise DataError(f'{path} line {reader.line_num + 1}: not UTF-8 text (byte '
-                            f'0x{exc.object[exc.start]:02x}); save the CSV as UTF-8') from None
-        except csv.Error as exc:
-            raise DataError(f'{path} line {reader.line_num + 1}: {exc} (a cell may have at most '
-                            f'{MAX_CSV_FIELD} characters)') from None
-        yield row
-
-
-def read_csv(path: str | os.PathLike[str], quantity: str | None = None) -> MeasuredRecord:
-    """MeasuredRecord of a CSV laid out as the module docstring says."""
-    path = str(path)
-    try:
-        fh = open(path, newline='', encoding='utf-8-sig')   # a spreadsheet's BOM is accepted
-    except OSError as exc:
-        raise DataError(f'cannot read {path}: {exc.strerror}') from None
-    declared, line = None, 0
-    with fh:
-        reader = csv.reader(fh)
-        rows_of = _rows(reader, path)
-        header = None
-        for row in rows_of:
-            line = reader.line_num
-            if row and row[0].lstrip().startswith('#'):
-                text = ','.join(row).lstrip('# ').strip()
-                if text.lower().startswith('quantity:'):
-                    declared = text.split(':', 1)[1].strip()
-                continue
-            if row:
-                header = [h.strip().lower() for h in row]
-                break
-        if header is None:
-            raise DataError(f'{path} has no header row (need time_s, coupler, rocker and '
-                            f'trigger or trigger_time_s)')
-        missing = [c for c in ('time_s', 'coupler', 'rocker') if c not in header]
-        trig = [c for c in ('trigger', 'trigger_time_s') if c in header]
-        if missing or len(trig) != 1:
-            raise DataError(f'{path} header {header}: needs columns time_s, coupler, rocker and '
-                            f'exactly one of trigger, trigger_time_s'
-                            + (f' (missing {missing})' if missing else ''))
-        idx = {c: header.index(c) for c in ('time_s', 'coupler', 'rocker', trig[0])}
-        rows = []
-        for row in rows_of:
-            line = reader.line_num
-            if not row or (len(row) == 1 and not row[0].strip()):
-                continue
-            if len(row) != len(header):
-                raise DataError(f'{path} line {line}: {len(row)} cells, the header has '
-                                f'{len(header)} (truncated or malformed row)')
-            rows.append([_number(row[idx['time_s']], path, line, 'time_s', False),
-                         _number(row[idx['coupler']], path, line, 'coupler', True),
-                         _number(row[idx['rocker']], path, line, 'rocker', True),
-                         _number(row[idx[trig[0]]], path, line, trig[0],
-                                 trig[0] == 'trigger_time_s')])
-    if declared is not None and declared not in QUANTITIES:
-        raise DataError(f'{path}: "# quantity: {declared}" must be one of {", ".join(QUANTITIES)}')
-    if quantity is not None and declared is not None and quantity != declared:
-        raise DataError(f'{path} declares quantity {declared!r}, but {quantity!r} was asked for')
-    data = np.array(rows, dtype=float).reshape(-1, 4)
-    if data.shape[0] < 2:
-        raise DataError(f'{path} has {data.shape[0]} data rows; a comparison needs at least two '
-                        f'revolutions of samples')
-    t = data[:, 0]
-    bad = np.flatnonzero(~(np.diff(t) > 0))
-    if not np.all(np.isfinite(t)) or bad.size:
-        raise DataError(f'{path}: time_s must be finite and strictly increasing; it is not from '
-                        f'data row {int(bad[0]) + 2 if bad.size else "?"}')
-    if trig[0] == 'trigger':
-        triggers = pulse_edges(t, data[:, 3])
-    else:
-        col = data[:, 3]
-        n = int(np.argmax(~np.isfinite(col))) if not np.all(np.isfinite(col)) else col.size
-        if np.any(np.isfinite(col[n:])):
-            raise DataError(f'{path}: trigger_time_s must list the instants in its first rows, '
-                            f'then leave the cells empty; a value follows an empty cell')
-        triggers = col[:n]
-    if triggers.size < 2:
-        raise DataError(f'{path}: {triggers.size} trigger(s) found; a revolution needs two')
-    return MeasuredRecord(t, data[:, 1:3], triggers, declared or quantity, os.path.abspath(path),
-                          channels='CSV columns coupler, rocker')
 
 
 def _config_name(text):
@@ -362,16 +118,3 @@ def read_measured(path: str | os.PathLike[str], quantity: str | None = None,
     if _is_mcap(path):
         return read_mcap(path, input_map, with_reference)
     raise DataError(f'{path} is neither a .csv file nor an MCAP recording (no MCAP magic)')
-
-
-def feed(comparison: 'Comparison', record: MeasuredRecord) -> list[RevolutionScore]:
-    """Give a whole record to a Comparison and finish it; returns every score (in order).
-
-    Everything is added before the first decision, so no stream looks stopped while the other
-    is still being read; the scores are those a live run of the same data gives.
-    """
-    comparison.add_triggers(record.triggers_s)
-    comparison.add_samples(record.t_s, record.values)
-    if record.ref_t_s is not None:
-        comparison.add_samples(record.ref_t_s, record.ref_values, stream='reference')
-    return comparison.finish()

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, Mapping, get_args
 
 from fourbar_rig.comparison.engine import Comparison
-from fourbar_rig.comparison.inputs import AUTO, InputMap
+from fourbar_rig.comparison.input_map import AUTO, InputMap
 from fourbar_rig.comparison.iso18571 import DtwBand
 from fourbar_rig.comparison.report import json_safe
 from fourbar_rig.comparison.state import LINKS, RevolutionScore

@@ -24,7 +24,7 @@ def overlay_figure(report: dict[str, Any]) -> Figure:
     scale, unit = PLOT_SCALE.get(report['quantity'], (1.0, report.get('unit', '')))
     tr = report['traces']
     deg = np.asarray(tr['angle_deg'], dtype=float)
-    fig = Figure(figsize=(8, 6.5), dpi=110)
+    fig = Figure(figsize=(8, 6.5), dpi=100)    # 800 x 650 px
     axes = fig.subplots(2, 1, sharex=True)
     for ax, link in zip(axes, LINKS):
         mean = np.asarray(tr[link]['mean'], dtype=float) * scale

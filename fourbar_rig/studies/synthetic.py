@@ -1,5 +1,5 @@
 """A synthetic recording, offline: the rig engine (``realtime.stream.RigStream``) through its
-instrumentation chain, written as the comparison's CSV (``comparison.inputs``: ``time_s`` [s],
+instrumentation chain, written as the comparison's CSV (``comparison.csv_input``: ``time_s`` [s],
 ``coupler``, ``rocker`` measured strain [1], ``trigger_time_s`` as the pickup reports them).
 
 It is what the sim node would publish on ``/fourbar/gauges_measured`` and ``/fourbar/trigger``

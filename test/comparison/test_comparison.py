@@ -15,8 +15,10 @@ import pytest
 from fourbar_rig.cli.main import main as compare_main
 from fourbar_rig.cli.compare import _input_map
 from fourbar_rig.comparison.engine import Comparison
-from fourbar_rig.comparison.inputs import (InputMap, MeasuredRecord, feed, pulse_edges, read_csv,
-                                          read_mcap)
+from fourbar_rig.comparison.csv_input import pulse_edges, read_csv
+from fourbar_rig.comparison.input_map import InputMap
+from fourbar_rig.comparison.inputs import read_mcap
+from fourbar_rig.comparison.measured import MeasuredRecord, feed
 from fourbar_rig.config import load_config, parse_config
 from fourbar_rig.errors import DataError, FourbarError
 from fourbar_rig.comparison.message_fields import extract, parse_field

@@ -9,7 +9,8 @@ import pytest
 from fourbar_rig.bag.reader import iter_bag_messages
 from fourbar_rig.bag.writer import BagWriter
 from fourbar_rig.cli.main import main as compare_main
-from fourbar_rig.comparison.inputs import InputMap, read_mcap
+from fourbar_rig.comparison.input_map import InputMap
+from fourbar_rig.comparison.inputs import read_mcap
 from fourbar_rig.comparison.report import REPORT_JSON, REPORT_PNG
 from fourbar_rig.errors import BagError
 

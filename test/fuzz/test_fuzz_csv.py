@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from fourbar_rig.comparison.inputs import MAX_CSV_MAGNITUDE, read_csv
+from fourbar_rig.comparison.csv_input import MAX_CSV_MAGNITUDE, read_csv
 from fourbar_rig.errors import DataError
 from support.fuzzing import one_line
 

@@ -22,7 +22,7 @@ from std_msgs.msg import String  # noqa: E402
 from conftest import child_env, installed_prefix  # noqa: E402
 from fourbar_rig.bag.reader import bag_info, iter_bag_messages  # noqa: E402
 from fourbar_rig.cli.compare import compare_files  # noqa: E402
-from fourbar_rig.comparison.inputs import InputMap  # noqa: E402
+from fourbar_rig.comparison.input_map import InputMap  # noqa: E402
 from fourbar_rig.config import load_config  # noqa: E402
 from fourbar_rig.realtime.offline_bag import generate_bag  # noqa: E402
 
