@@ -1,0 +1,127 @@
+"""The preconditioner of the cyclic steady state (cyclic.py): the revolution-averaged system,
+diagonal per harmonic in the averaged modes, in coordinates where the pin block's stiffness is
+constant.
+
+Over a periodic sequence the time-discrete kinematic relations of the integrator are diagonal
+in the discrete Fourier transform (z_j = exp(2 pi i j/N)): per harmonic j the displacement's
+harmonic gives u, v, a as Tu, Tv, Ta times it, and the inertia weight of the
+generalized-alpha equation is W_m/W_f (`transfer`; Chung & Hulbert 1993 for the scheme).  The
+averaged system is then one complex n x n matrix per harmonic; its mass and stiffness are
+diagonal in the averaged undamped modes (one eigh), its damping and each viscoelastic element's
+complex modulus at that harmonic are replaced by their modal diagonals (the full averaged
+matrices per harmonic, solved exactly, took as many GMRES iterations: measured).
+
+The average alone fails on the pin elements, whose stiffness B^T k B (~1e9 N/m) turns with the
+links: on the pin block S (FlexibleFourBar.pin_block) the preconditioner works in coordinates
+u_S = T(t) u~_S, T = L(t)^-T Lbar^T from the Cholesky factors of K_SS(t) and of its average, in
+which that block's stiffness is constant.  T is upper triangular, so it mixes the DOFs ordered
+first and leaves the last nearly alone; those are the coupler's (S from the rocker side): the
+coupler's inner node couples to elements that shrink with the mesh while the pin element does
+not, and T's variation there leaked into the averaged system (steel preset, 32 elements a
+span: 42 GMRES iterations in the natural order, 15 reversed; 9-20 for every preset and mesh
+measured).  What the average leaves out (the pin block's mass and damping in these
+coordinates, the geometric stiffness F(t) kG, the frame terms) GMRES corrects.
+"""
+
+__all__ = ['Transfer', 'averaged_preconditioner', 'transfer']
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from scipy.linalg import eigh
+
+from fourbar_rig.errors import SolverError
+from fourbar_rig.physics.band_rows import BandRows
+from fourbar_rig.physics.linkage_fe import HALF_BAND, FlexibleFourBar
+from fourbar_rig.physics.step_algebra import Scheme
+
+
+@dataclass
+class Transfer:
+    """Per harmonic j = 0..N/2 (N steps of h): z_j, u, v, a of the unknown's harmonic (Tu, Tv,
+    Ta; where the Newmark relation is singular the unknown is a there: Tu = Tv = 0) and the
+    inertia weight Wr = W_m / W_f of the generalized-alpha equation."""
+    z: np.ndarray
+    Tu: np.ndarray
+    Tv: np.ndarray
+    Ta: np.ndarray
+    Wr: np.ndarray
+
+
+def transfer(sc: Scheme, N: int, h: float) -> Transfer:
+    """The scheme's per-harmonic relations (module docstring), or SolverError where the
+    periodic problem has no unique solution."""
+    z = np.exp(2j * np.pi * np.arange(N // 2 + 1) / N)
+    am, af, be, ga = sc.alpha_m, sc.alpha_f, sc.beta, sc.gamma
+    wf = (1 - af) * z + af
+    if np.min(np.abs(wf)) < 1e-12:
+        raise SolverError('generalized-alpha with rho_inf = 1 and an even number of steps has a '
+                          'Floquet multiplier 1: no unique periodic steady state')
+    d = (1 - ga) + ga * z + ((0.5 - be) + be * z) * (z - 1)
+    sing = np.abs(d) < 1e-12
+    d = np.where(sing, 1.0, d)
+    Tu = np.where(sing, 0.0, 1.0)
+    Tv = np.where(sing, 0.0, ((1 - ga) + ga * z) * (z - 1) / (h * d))
+    Ta = np.where(sing, 4.0 / (h * h), (z - 1) ** 2 / (h * h * d))
+    return Transfer(z, Tu, Tv, Ta, ((1 - am) * z + am) / wf)
+
+
+def _upper_solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with U X = B for upper triangular U (T, s, s), B (T, s, c), vectorised over T."""
+    X = np.empty_like(B)
+    for k in range(U.shape[1] - 1, -1, -1):
+        X[:, k] = (B[:, k] - np.einsum('tj,tjc->tc', U[:, k, k + 1:], X[:, k + 1:])) \
+            / U[:, k, k, None]
+    return X
+
+
+def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: BandRows,
+                            Kr: BandRows, tf: Transfer, N: int, h: float
+                            ) -> Callable[[np.ndarray], np.ndarray]:
+    """r (N n,) -> y ~ A^-1 r (N, n) for the cyclic operator A of the model's matrices over one
+    revolution (Mr, Cr, Kr; tr: their Terms), as in the module docstring."""
+    n, S = md.n, md.pin_block()[::-1]          # rocker side first: module docstring
+    KSS = Kr.dense(S)[:, :, S]
+    KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
+    L, Lbar = np.linalg.cholesky(KSS), np.linalg.cholesky(KSS.mean(axis=0))
+    T = _upper_solve(np.swapaxes(L, 1, 2), np.broadcast_to(Lbar.T, KSS.shape).copy())
+    R = np.setdiff1d(np.arange(n), S)
+    near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
+
+    def averaged(rows: BandRows) -> np.ndarray:
+        """The time average of T^ A(t) T (T the identity off S), dense (n, n)."""
+        out = rows.dense(np.arange(n), rows.W.mean(axis=0, keepdims=True))[0]
+        AS = rows.dense(S)                                              # rows S, (N, |S|, n)
+        AS[:, :, S] = AS[:, :, S] @ T
+        out[S] = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, n) / N  # mean T^ AS
+        out[np.ix_(near, S)] = np.mean(rows.dense(near)[:, :, S] @ T, axis=0)
+        return out
+    Mb, Cb, Kb = averaged(Mr), averaged(Cr), averaged(Kr)
+    sym = lambda A: 0.5 * (A + A.T)
+    lam, Phi = eigh(sym(Kb), sym(Mb))
+    c = np.sum(Phi * (sym(Cb) @ Phi), axis=0)
+    z, Tu, Tv, Ta, Wr = tf.z, tf.Tu, tf.Tv, tf.Ta, tf.Wr
+    kz = np.broadcast_to(lam, (z.size, n)).astype(complex)
+    vl = md.visco
+    if vl.active:
+        decay, gain = vl.factors(np.array([h]))
+        Bv = tr.Bp[:, vl.elements]
+        ke = np.mean(np.swapaxes(Bv, -1, -2) @ md.k[vl.elements] @ Bv, axis=0)  # (n_ve, 6, 6)
+        Pg = np.concatenate([Phi, np.zeros((1, n))])[md.dof[vl.elements]]  # (n_ve, 6, n)
+        de = np.einsum('eai,eab,ebi->ei', Pg, ke, Pg)
+        kappa = (gain[0] / vl.E0[:, None]) * (z[:, None, None] - 1) / (z[:, None, None] - decay[0])
+        kz = kz + np.einsum('jeb,ei->ji', kappa, de)
+    dg = Wr[:, None] * Ta[:, None] + Tv[:, None] * c + Tu[:, None] * kz
+    # an averaged mode at a harmonic (undamped links, Newmark): keep its inverse bounded, as if
+    # damped 1 % -- the true system's resonances lie elsewhere, GMRES corrects the difference
+    floor = 0.02 * (np.abs(Wr * Ta)[:, None] + np.abs(Tu[:, None] * kz))
+    inv = 1.0 / np.where(np.abs(dg) < floor, floor * np.exp(1j * np.angle(dg)), dg)
+
+    def solve(r: np.ndarray) -> np.ndarray:
+        r = r.reshape(N, n).copy()
+        r[:, S] = np.einsum('tji,tj->ti', T, r[:, S])
+        y = np.fft.irfft(np.fft.rfft(r @ Phi, axis=0) * inv, N, axis=0) @ Phi.T
+        y[:, S] = np.einsum('tij,tj->ti', T, y[:, S])
+        return y
+    return solve
