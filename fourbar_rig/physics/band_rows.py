@@ -49,14 +49,15 @@ class BandRows:
         """The product at every instant: x (T, n) -> (T, n)."""
         return (self.A @ x.ravel()).reshape(x.shape)
 
-    def dense(self, rows: np.ndarray, W: np.ndarray | None = None) -> np.ndarray:
-        """Full rows (T, len(rows), n) of the given row indices (of W, default this one's)."""
+    def block(self, rows: np.ndarray, cols: np.ndarray, W: np.ndarray | None = None
+              ) -> np.ndarray:
+        """Entries (T, len(rows), len(cols)) of the given rows and columns (of W, default this
+        one's)."""
         hb = HALF_BAND
         W = self.W if W is None else W
-        out = np.zeros((W.shape[0], len(rows), self.n + 2 * hb))
-        for a, r in enumerate(rows):
-            out[:, a, r:r + 2 * hb + 1] = W[:, r]
-        return out[:, :, hb:hb + self.n]
+        d = np.asarray(cols)[None, :] - np.asarray(rows)[:, None] + hb
+        ok = (d >= 0) & (d <= 2 * hb)
+        return np.where(ok, W[:, np.asarray(rows)[:, None], np.clip(d, 0, 2 * hb)], 0.0)
 
     def mean_csr(self) -> csr_matrix:
         """The time average, as one (n, n) CSR matrix."""

@@ -78,7 +78,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     lay = BandLayout(md, N)
     Mr, Cr, Kr = BandRows(lay, tr.M, csr=False), BandRows(lay, tr.C), BandRows(lay, tr.K)
     Mbar = Mr.mean_csr()
-    dM = Mr.dense(S)[:, :, S] - Mbar[S][:, S].toarray()                   # (N, |S|, |S|)
+    dM = Mr.block(S, S) - Mbar[S][:, S].toarray()                   # (N, |S|, |S|)
     rfft, irfft = np.fft.rfft, np.fft.irfft
     if vl.active:
         decay, gain = vl.factors(np.array([h]))

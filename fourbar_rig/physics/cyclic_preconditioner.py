@@ -82,20 +82,24 @@ def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: Band
     """r (N n,) -> y ~ A^-1 r (N, n) for the cyclic operator A of the model's matrices over one
     revolution (Mr, Cr, Kr; tr: their Terms), as in the module docstring."""
     n, S = md.n, md.pin_block()[::-1]          # rocker side first: module docstring
-    KSS = Kr.dense(S)[:, :, S]
+    KSS = Kr.block(S, S)
     KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
     L, Lbar = np.linalg.cholesky(KSS), np.linalg.cholesky(KSS.mean(axis=0))
     T = _upper_solve(np.swapaxes(L, 1, 2), np.broadcast_to(Lbar.T, KSS.shape).copy())
     R = np.setdiff1d(np.arange(n), S)
     near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
+    win = np.arange(max(S.min() - HALF_BAND, 0), min(S.max() + HALF_BAND + 1, n))
+    inS = np.searchsorted(win, S)                  # S's place among the columns rows S reach
+    every = np.arange(n)
 
     def averaged(rows: BandRows) -> np.ndarray:
         """The time average of T^ A(t) T (T the identity off S), dense (n, n)."""
-        out = rows.dense(np.arange(n), rows.W.mean(axis=0, keepdims=True))[0]
-        AS = rows.dense(S)                                              # rows S, (N, |S|, n)
-        AS[:, :, S] = AS[:, :, S] @ T
-        out[S] = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, n) / N  # mean T^ AS
-        out[np.ix_(near, S)] = np.mean(rows.dense(near)[:, :, S] @ T, axis=0)
+        out = rows.block(every, every, rows.W.mean(axis=0, keepdims=True))[0]
+        AS = rows.block(S, win)                                       # (N, |S|, |win|)
+        AS[:, :, inS] = AS[:, :, inS] @ T
+        TtAS = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, len(win))
+        out[np.ix_(S, win)] = TtAS / N                                  # mean of T^ AS
+        out[np.ix_(near, S)] = np.mean(rows.block(near, S) @ T, axis=0)
         return out
     Mb, Cb, Kb = averaged(Mr), averaged(Cr), averaged(Kr)
     sym = lambda A: 0.5 * (A + A.T)
