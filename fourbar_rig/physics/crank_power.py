@@ -49,7 +49,8 @@ steel_342rpm (Newmark, 1 deg) against 0.075 mJ dissipated; the second-order term
 rest of the balance.
 """
 
-__all__ = ['TorqueTerms', 'motor_torque', 'first_order_torque', 'axial_force_slope']
+__all__ = ['TorqueTerms', 'motor_torque', 'first_order_torque', 'first_order_torque_rows',
+           'axial_force_slope']
 
 from dataclasses import dataclass
 
@@ -145,18 +146,32 @@ def first_order_torque(model: FlexibleFourBar, st: LinkageState,
     """The motor torque to first order in q as an affine function of (u, v, a):
     tau = H @ (u, v, a) + h, H (T, 3n), h (T,) [N m] (module docstring).  Inertial only, so
     it holds for viscoelastic links too."""
+    rows, h = first_order_torque_rows(model, st, crank_inertia)
+    return np.moveaxis(model.scatter(rows), 0, 1).reshape(rows.shape[1], -1), h
+
+
+def first_order_torque_rows(model: FlexibleFourBar, st: LinkageState,
+                            crank_inertia: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """first_order_torque element by element: rows (3, T, n_el, 6) on the gathered u, v, a
+    (model.gather) and h (T,), so tau = sum over elements of rows . (u_e, v_e, a_e) + h --
+    for a history of states, without the assembled (T, 3n) H."""
     _, w, al = (x[..., None] for x in model.link_rates(st))
     w1, vr1, B1 = _unit_rate(model, st, pins_only=True)
     Bp, Bd, Bdd = model.pin_element_maps(st)                   # (T, 2, 6, 6), pin elements
     ar = model.rigid_nodal_accelerations(st)
-    g = _gravity(model, st, ar)
+    gravity = any(model.cfg.model.gravity)
     # M_e x_e for every element as one BLAS product per element over the instants
     mv = lambda M, x: np.matmul(np.swapaxes(x, 0, 1), np.swapaxes(M, 1, 2)).swapaxes(0, 1)
     m, G = model.m, _gyroscopic(model)
     c_a = mv(m, vr1)                                          # on a_e
-    c_q = -w ** 2 * c_a - w1 * mv(G, ar) - al * mv(G, vr1) + w1 * mv(G, g)   # on q_e
-    c_B = mv(m, ar - g)                                       # on B' q
-    c_v = -2.0 * w * mv(G, vr1)                               # on v_e
+    Gv = mv(G, vr1)
+    c_q = -w ** 2 * c_a - w1 * mv(G, ar) - al * Gv            # on q_e
+    if gravity:
+        g = model.gravity_nodal(st)
+        c_q += w1 * mv(G, g)
+        ar = ar - g                                           # (a_r - g below)
+    c_B = mv(m, ar)                                           # on B' q
+    c_v = -2.0 * w * Gv                                       # on v_e
     # on (u, v, a): B^T of each; the pin maps are the identity (Bd = Bdd = 0) off the pin
     rows = np.stack([c_q, c_v, c_a])
     p = model.pin_el
@@ -164,10 +179,9 @@ def first_order_torque(model: FlexibleFourBar, st: LinkageState,
     rows[0][:, p] = T_(Bp, c_q) + T_(B1, c_B) + T_(Bd, c_v) + T_(Bdd, c_a)
     rows[1][:, p] = T_(Bp, c_v) + 2.0 * T_(Bd, c_a)
     rows[2][:, p] = T_(Bp, c_a)
-    H = np.moveaxis(model.scatter(rows), 0, 1).reshape(rows.shape[1], -1)
-    h = (np.einsum('tei,tei->t', ar - g, c_a)
-         + crank_inertia * np.broadcast_to(np.asarray(st.alpha2, float), H.shape[:1]))
-    return H, h
+    h = (np.einsum('tei,tei->t', ar, c_a)
+         + crank_inertia * np.broadcast_to(np.asarray(st.alpha2, float), c_a.shape[:1]))
+    return rows, h
 
 
 def axial_force_slope(model: FlexibleFourBar, st: LinkageState, mode: str,

@@ -19,7 +19,7 @@ axial force, and the rotating-frame terms of eq. 3-1.8 in consistent form:
                      which assembles rotated element matrices in global coordinates and
                      treats global elastic accelerations as inertial.
 At B the local translations are R^T U, whose time derivatives bring the rotation rates of the
-link frames into the pin element (B', B'' below).  Damping C = a m + b k per element.
+link frames into the pin element (B', B'': link_frames.py).  Damping C = a m + b k per element.
 """
 
 __all__ = ['FlexibleFourBar', 'Terms', 'frame_matrices']
@@ -32,13 +32,13 @@ from numpy.typing import ArrayLike
 from fourbar_rig.physics import beam
 from fourbar_rig.physics.assembly import ElementAssembly
 from fourbar_rig.physics.kinematics import FourBar
+from fourbar_rig.physics.link_frames import LinkFrames
 from fourbar_rig.physics.mesh import build_link_mesh
 from fourbar_rig.physics.static import StaticCondensation
 from fourbar_rig.physics.viscoelastic import ViscoLayout
 from fourbar_rig.config import RigConfig
 from fourbar_rig.physics.kinematics import LinkageState
 
-_J2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 _JN6 = np.kron(np.eye(2), beam.J_NODE)
 HALF_BAND = 5
 
@@ -66,16 +66,27 @@ def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
     matrices (..., 6, 6), w, a, F of shape (..., 1, 1).  Shared by the linkage and
     fourbar_rig.physics.rotating_beam (the spin-up benchmark), so both run the same terms.
     """
-    K = np.multiply(F, kg1, out=np.empty(np.broadcast_shapes(
-        *(np.shape(x) for x in (k, kg1, G, N, cD, w, a, F)))))
-    K += k                              # in place: one pass a term, the same sums in order
-    K += a * G
-    K -= (w * w) * N
-    K += w * cD
-    return c + 2.0 * w * G, K
+    args = (c, k, kg1, G, N, cD, w, a, F)
+    shape = np.broadcast_shapes(*(np.shape(x) for x in args))
+    C, K = np.empty(shape), np.empty(shape)
+    T = shape[0] if len(shape) > 3 else 1
+    block = max(1, 32768 // max(1, int(np.prod(shape[1:]))))     # ~256 kB: in cache
+    for s in range(0, T, block):       # in place, a block of instants at a time; same sums
+        c_, k_, kg_, G_, N_, cD_, w_, a_, F_ = (
+            x[s:s + block] if np.ndim(x) == len(shape) and np.shape(x)[0] == T > 1 else x
+            for x in args)
+        Kb, Cb = K[s:s + block], C[s:s + block]
+        np.multiply(F_, kg_, out=Kb)
+        Kb += k_
+        Kb += a_ * G_
+        Kb -= (w_ * w_) * N_
+        Kb += w_ * cD_
+        np.multiply(2.0 * w_, G_, out=Cb)
+        Cb += c_
+    return C, K
 
 
-class FlexibleFourBar(ElementAssembly):
+class FlexibleFourBar(ElementAssembly, LinkFrames):
     """The flexible four-bar of a RigConfig, ready to give matrices at any crank state."""
 
     def __init__(self, cfg: RigConfig, elements: int | None = None) -> None:
@@ -157,80 +168,11 @@ class FlexibleFourBar(ElementAssembly):
         return np.einsum('eij,ej...->ei...', Ae, xe)
 
     # ----------------------------------------------------------------- physics
-    # Every function below takes a LinkageState whose arrays have shape (T,) (T instants) or
-    # are scalars, and returns arrays with a leading time axis T (T = 1 for scalars).
+    # Every function below (and LinkFrames': link rates, pin maps, rigid nodal motion) takes a
+    # LinkageState whose arrays have shape (T,) (T instants) or are scalars, and returns arrays
+    # with a leading time axis T (T = 1 for scalars).
     def rigid(self, theta2: ArrayLike, omega2: ArrayLike, alpha2: ArrayLike) -> LinkageState:
         return self.kin.solve(theta2, omega2, alpha2)
-
-    def link_rates(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per-element link angle, angular velocity and acceleration, each (T, n_el)."""
-        pick = lambda c, r: np.where(self.link == 0, np.atleast_1d(c)[:, None],
-                                     np.atleast_1d(r)[:, None])
-        return (pick(st.theta3, st.theta4), pick(st.omega3, st.omega4),
-                pick(st.alpha3, st.alpha4))
-
-    def pin_maps(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Bp and its first two time derivatives, (T, n_el, 6, 6): gathered -> true local DOFs.
-
-        Identity except at the pin elements, whose translations at B are R^T U (pin_element_maps).
-        """
-        pins = np.stack(self.pin_element_maps(st))          # (3, T, 2, 6, 6)
-        full = np.zeros(pins.shape[:2] + (self.n_el, 6, 6))
-        full[0] = np.eye(6)
-        full[:, :, self.pin_el] = pins
-        return full[0], full[1], full[2]
-
-    def pin_element_maps(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """pin_maps of the pin elements (pin_el) only, each (T, 2, 6, 6): the other elements'
-        are the identity and zeros, so products with them are skipped."""
-        th, w, a = (np.stack(np.broadcast_arrays(*np.atleast_1d(x3, x4)), -1)
-                    for x3, x4 in ((st.theta3, st.theta4), (st.omega3, st.omega4),
-                                   (st.alpha3, st.alpha4)))    # coupler, rocker: pin_el
-        T = th.shape[0]
-        c, s = np.cos(th), np.sin(th)
-        RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)      # (T, 2, 2, 2)
-        JRT = _J2 @ RT
-        wp, ap = w[..., None, None], a[..., None, None]
-        B = np.zeros((3, T, 2, 6, 6))
-        B[0] = np.eye(6)
-        B[0, ..., 3:5, 3:5] = RT
-        B[1, ..., 3:5, 3:5] = -wp * JRT
-        B[2, ..., 3:5, 3:5] = -ap * JRT - wp ** 2 * RT
-        return B[0], B[1], B[2]
-
-    def rigid_nodal_accelerations(self, st: LinkageState) -> np.ndarray:
-        """Rigid-body accelerations of every element's nodes in its link frame, (T, n_el, 6)."""
-        th, w, a = self.link_rates(st)
-        _, aA = self.kin._crank_tip_motion(st)
-        aA = np.atleast_2d(aA)
-        coupler = (self.link == 0)[None, :]
-        aO = [np.where(coupler, aA[:, None, i], 0.0) for i in (0, 1)]
-        c, s = np.cos(th), np.sin(th)
-        aOx, aOy = c * aO[0] + s * aO[1], -s * aO[0] + c * aO[1]
-        x1, x2 = self.x0, self.x0 + self.L
-        return np.stack([aOx - w**2 * x1, aOy + a * x1, a, aOx - w**2 * x2, aOy + a * x2, a], -1)
-
-    def rigid_nodal_velocities(self, st: LinkageState) -> np.ndarray:
-        """Rigid-body velocities of every element's nodes in its link frame, (T, n_el, 6):
-        (v_Ox, v_Oy + w x, w) at both nodes (the crank pin's velocity on the coupler)."""
-        th, w, _ = self.link_rates(st)
-        vA, _ = self.kin._crank_tip_motion(st)
-        vA = np.atleast_2d(vA)
-        coupler = (self.link == 0)[None, :]
-        vO = [np.where(coupler, vA[:, None, i], 0.0) for i in (0, 1)]
-        c, s = np.cos(th), np.sin(th)
-        vOx, vOy = c * vO[0] + s * vO[1], -s * vO[0] + c * vO[1]
-        x1, x2 = self.x0, self.x0 + self.L
-        return np.stack([vOx, vOy + w * x1, w, vOx, vOy + w * x2, w], -1)
-
-    def gravity_nodal(self, st: LinkageState) -> np.ndarray:
-        """Gravity as nodal accelerations in each link frame, (T, n_el, 6)."""
-        g = np.asarray(self.cfg.model.gravity, float)
-        th, _, _ = self.link_rates(st)
-        c, s = np.cos(th), np.sin(th)
-        gx, gy = c * g[0] + s * g[1], -s * g[0] + c * g[1]
-        z = np.zeros_like(gx)
-        return np.stack([gx, gy, z, gx, gy, z], -1)
 
     def terms(self, st: LinkageState, F: ArrayLike, elements: list[int] | None = None,
               k_scale: np.ndarray | None = None) -> Terms:

@@ -21,7 +21,7 @@ __all__ = ['compute_outputs', 'gauge_readings']
 import numpy as np
 
 from fourbar_rig.physics.beam import shape_functions
-from fourbar_rig.physics.crank_power import first_order_torque
+from fourbar_rig.physics.crank_power import first_order_torque, first_order_torque_rows
 from fourbar_rig.physics.kinematics import LinkageState
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
@@ -81,10 +81,10 @@ def compute_outputs(model: FlexibleFourBar, st: LinkageState, U: np.ndarray, V: 
     axial = model.axial_forces(q)
     if hist is not None:
         axial = axial * k_scale + hist[..., 3]
-    Ht, ht = first_order_torque(model, st, crank_inertia)
-    n = model.n
-    torque = (np.einsum('tn,tn->t', Ht[:, :n], U) + np.einsum('tn,tn->t', Ht[:, n:2 * n], V)
-              + np.einsum('tn,tn->t', Ht[:, 2 * n:], A) + ht)
+    rows, ht = first_order_torque_rows(model, st, crank_inertia)
+    uva = np.stack([U, V, A])                                           # (3, T, n)
+    uva = np.concatenate([uva, np.zeros(uva.shape[:2] + (1,))], axis=2)[:, :, model.dof]
+    torque = np.einsum('ktei,ktei->t', rows, uva) + ht
     return gauges, axial, torque
 
 
