@@ -25,6 +25,7 @@ link frames into the pin element (B', B'': link_frames.py).  Damping C = a m + b
 __all__ = ['FlexibleFourBar', 'Terms', 'frame_matrices']
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,13 +46,22 @@ HALF_BAND = 5
 
 @dataclass
 class Terms:
-    """Element contributions at one instant, in gathered reduced coordinates (n_el, 6, 6)."""
+    """Element contributions at T instants, in gathered reduced coordinates (T, n_e, 6, 6)."""
     M: np.ndarray
     C: np.ndarray
     K: np.ndarray
-    f: np.ndarray          # (n_el, 6) loads
-    Bp: np.ndarray         # (n_el, 6, 6) gathered -> true local element DOFs
-    state: object          # LinkageState (scalars)
+    f: np.ndarray          # (T, n_e, 6) loads
+    Bpin: np.ndarray       # (T, len(pins), 6, 6) pin maps of the pin elements ...
+    pins: np.ndarray       # ... at these element indices; the others' are the identity
+    state: object          # LinkageState
+
+    @cached_property
+    def Bp(self) -> np.ndarray:
+        """(T, n_e, 6, 6) gathered -> true local element DOFs, built on first use (an elastic
+        steady state never needs the full array)."""
+        Bp = np.broadcast_to(np.eye(6), self.C.shape).copy()
+        Bp[:, self.pins] = self.Bpin
+        return Bp
 
 
 def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
@@ -194,8 +204,6 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         p = np.flatnonzero(np.isin(idx, self.pin_el))       # pin elements among idx
         B, Bd, Bdd = (x[:, np.searchsorted(self.pin_el, idx[p])]
                       for x in self.pin_element_maps(st))
-        Bp = np.broadcast_to(np.eye(6), Cl.shape).copy()
-        Bp[:, p] = B
         fl = self._loads(st, idx, B, p)
         M = np.broadcast_to(m, Cl.shape).copy()
         if len(p):
@@ -205,7 +213,7 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
             Cp = BT @ (2.0 * mp @ Bd + Cl[:, p] @ B)
             Kp = BT @ (mp @ Bdd + Cl[:, p] @ Bd + Kl[:, p] @ B)
             Cl[:, p], Kl[:, p] = Cp, Kp
-        return Terms(M, Cl, Kl, fl, Bp, st)
+        return Terms(M, Cl, Kl, fl, B, p, st)
 
     def _loads(self, st: LinkageState, idx: np.ndarray, Bpin: np.ndarray,
                p: np.ndarray) -> np.ndarray:

@@ -107,8 +107,7 @@ class RotatingBeam(ElementAssembly):
         C, K = frame_matrices(self.c, k, self.kg1, self.G, self.m, self.cD, w4, a4, F)
         f = -np.einsum('eij,tej->tei', self.m, self.rigid_nodal_accelerations(st))
         M = np.broadcast_to(self.m, C.shape).copy()
-        eye = np.broadcast_to(np.eye(6), C.shape)
-        return Terms(M, C, K, f, eye, st)
+        return Terms(M, C, K, f, np.zeros((T, 0, 6, 6)), np.zeros(0, int), st)
 
     def quasistatic_axial_forces(self, st: HubState) -> np.ndarray:
         """Axial forces [N] (T, n_el) of the static response K0 u = f to the rigid-body loads."""
