@@ -13,6 +13,13 @@ solve allocates (tracemalloc, in a separate untimed run) per step and state numb
 stays flat if memory is linear in steps x N.  Best of --repeat; CPU time of this process (the
 steadier figure on a shared machine; wall time is printed too).  `--quick`: the thesis mesh,
 SLS and 8 elements, one run each (CI).  Run with OPENBLAS_NUM_THREADS=1 for one-core figures.
+
+Measured 2026-12-16 on the 2-core machine shared with another engineer's benchmarks (load
+0.6-1.6; CPU time, the steadier figure, moved up to 20 % between runs), cold new / today's:
+thesis 33-40 / 94 ms (11 iterations), SLS 46-50 / 168 ms (12), 8 elements 49-55 / 330 ms (12),
+16 elements 87-97 / 1400 ms (13), 32 elements 217-273 / 710 ms (15); strain diff <= 4.9e-10
+of p-p; ~480 B a step and state number at every mesh.  Before the pin-block reordering and the
+frequency-domain inertia: 57 / 79 / 116 / 243 / 860 ms cold, 13 / 13 / 16 / 24 / 42 iterations.
 """
 import argparse
 import copy

@@ -15,7 +15,7 @@ import pytest
 import fourbar_rig.physics.simulation as simulation
 from fourbar_rig.config import load_config, parse_config
 from fourbar_rig.errors import SolverError
-from fourbar_rig.physics.cyclic import gmres
+from fourbar_rig.physics.cyclic import cyclic_steady_state, gmres
 from fourbar_rig.physics.newmark import propagate, step_maps
 from fourbar_rig.physics.simulation import Simulation
 
@@ -75,3 +75,15 @@ def test_where_gmres_stalls_the_one_revolution_map_gives_the_same_steady_state(m
     fallback = Simulation(cfg).steady_state()
     want = good.gauges['coupler']['strain']
     assert np.max(np.abs(fallback.gauges['coupler']['strain'] - want)) < 1e-9 * np.ptp(want)
+
+
+def test_gmres_iterations_do_not_grow_with_the_mesh():
+    """The pin block's constant-stiffness transform, ordered from the rocker side, keeps the
+    iterations flat in the mesh (in the natural order: 13 on the thesis mesh, 42 at 32)."""
+    its = {}
+    for elements in (None, 32):
+        sim = Simulation(load_config('steel_342rpm'), elements=elements)
+        w, period, N = sim._grid(sim.cfg.rpm)
+        its[elements] = cyclic_steady_state(sim.model, sim.scheme, period, N,
+                                            sim.constant_speed(w)).iterations
+    assert its[32] <= its[None] + 6 and its[32] <= 20, its
