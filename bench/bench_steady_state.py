@@ -2,8 +2,9 @@
 
 For each case (steel thesis mesh, the same with SLS viscoelastic links, 8, 16 and 32 elements a
 span; 342 RPM, 1 deg steps) it prints, measured in the same process, the CPU time of one
-steady-state solution cold (a fresh Simulation: kinematics, every instant's matrices, the
-preconditioner, the solve and the outputs) and warm (the same speed again) for
+steady-state solution cold (a fresh Simulation: the time-step validity check, kinematics,
+every instant's matrices and quasistatic axial forces, the preconditioner, the solve and the
+outputs) and warm (the same speed again) for
 `Simulation.steady_state` and for the method it replaced in the same run: the fixed point of
 the one-revolution map from the chain of step operators (periodic.revolution_map), refined on
 the revolution actually stepped; for meshes whose maps do not fit in memory (32 elements a
