@@ -25,6 +25,13 @@ LAZY = {('physics/nonlinear.py', 'fourbar_rig.physics'): {'corotational', 'nonli
 ROS = ('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs', 'builtin_interfaces')
 
 
+def assert_runs(code):
+    """Run ``code`` in a fresh interpreter (nothing imported yet); it must exit 0."""
+    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
+                       cwd=PKG.parent)
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
 def module_name(path):
     parts = list(path.relative_to(PKG.parent).with_suffix('').parts)
     if parts[-1] == '__init__':
@@ -69,9 +76,7 @@ def test_core_modules_import_without_rclpy():
             f'bad = sorted(m for m in sys.modules if m.split(".")[0] in {ROS!r} '
             'or m.startswith("fourbar_rig.nodes"))\n'
             'print(bad); sys.exit(1 if bad else 0)')
-    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
-                       cwd=PKG.parent)
-    assert p.returncode == 0, p.stdout + p.stderr
+    assert_runs(code)
     assert len(names) > 50
 
 
@@ -84,9 +89,7 @@ def test_the_comparison_up_to_its_json_report_loads_no_plotting_or_signal_librar
             'bad = sorted(m for m in sys.modules if m.split(".")[0] == "matplotlib"\n'
             '             or m.startswith("scipy.signal"))\n'
             'print(bad); sys.exit(1 if bad else 0)')
-    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
-                       cwd=PKG.parent)
-    assert p.returncode == 0, p.stdout + p.stderr
+    assert_runs(code)
 
 
 def test_a_csv_comparison_reads_its_csv_without_the_mcap_library(tmp_path):
@@ -104,9 +107,7 @@ def test_a_csv_comparison_reads_its_csv_without_the_mcap_library(tmp_path):
             'bad = sorted(m for m in sys.modules if m.split(".")[0] == "mcap"\n'
             '             or m == "fourbar_rig.bag.reader")\n'
             'print(bad); sys.exit(1 if bad else 0)')
-    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
-                       cwd=PKG.parent)
-    assert p.returncode == 0, p.stdout + p.stderr
+    assert_runs(code)
 
 
 def test_only_the_compiled_kernels_import_numba():
@@ -115,9 +116,7 @@ def test_only_the_compiled_kernels_import_numba():
     code = ('import importlib, sys\n'
             f'for n in {names!r}: importlib.import_module(n)\n'
             'sys.exit(1 if "numba" in sys.modules else 0)')
-    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
-                       cwd=PKG.parent)
-    assert p.returncode == 0, p.stdout + p.stderr
+    assert_runs(code)
     assert any(n.endswith('physics.nonlinear') for n in names)
 
 
