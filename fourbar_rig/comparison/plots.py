@@ -54,7 +54,7 @@ def overlay_figure(report: dict[str, Any]) -> Figure:
     rpm = report.get('measured_rpm')
     fig.suptitle(f'{os.path.basename(str(report["measured"]))} vs '
                  f'{report["reference"] or "no reference (nothing scored)"}'
-                 + (f', {rpm:.1f} rpm' if rpm else ''), fontsize=10)
+                 + (f', measured at {rpm:.1f} rpm' if rpm else ''), fontsize=10)
     # fixed margins (inches from the edges, for the 8 x 6.5 in figure and these font sizes):
     # tight_layout measured every tick label by drawing the figure once more (~0.1 s of the
     # ~1 s a `fourbar-rig compare` process takes)
