@@ -265,9 +265,12 @@ def _stop(proc, timeout_s=30):
 def test_live_run_recorded_and_compared_offline_reproduces_the_live_scores(context, tmp_path):
     """sim_node (realistic chain) -> compare_node live, recorder_node beside it; then the
     offline comparison of the recording gives the live node's scores exactly. The sim node
-    waits for a subscriber on /fourbar/gauges, which the test opens only once the recorder and
-    the compare node both listen, so both see the run from its first sample. The compare node
-    is stopped by SIGINT and writes its report at exit."""
+    waits for two subscribers on each per-sample topic: on /fourbar/gauges_measured the
+    recorder and the compare node as the sim node itself has matched them (the probe seeing
+    them is not enough: with one required, a sim that had matched only the recorder could
+    start before the compare node), on /fourbar/gauges the two the test opens once both
+    listen. The compare node is stopped by SIGINT once its scores have stopped coming, and
+    writes its report at exit."""
     import yaml
     from fourbar_rig.config import load_config
     raw = dict(load_config('steel_342rpm').raw, name='steel_342rpm')
@@ -284,18 +287,24 @@ def test_live_run_recorded_and_compared_offline_reproduces_the_live_scores(conte
                           "topics:=['/fourbar/gauges_measured','/fourbar/trigger']",
                           'discovery_period_s:=0.2', 'report_period_s:=0.0'),
         'sim': _proc('fourbar_rig.nodes.sim_node', f'rig_config:={cfg}', 'duration_s:=3.0',
-                     'publish_ideal:=false', 'wait_for_subscribers:=1')}
+                     'publish_ideal:=false', 'wait_for_subscribers:=2')}
     probe = rclpy.create_node('live_probe', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(probe)
     outs, ready, ran = {}, False, False
+    scored = []                          # the compare node's revolution scores as they come
+    probe.create_subscription(String, '/compare_node/revolution_scores',
+                              lambda m: scored.append(time.monotonic()), 100)
     try:
         ready = spin_until(executor, lambda: probe.count_subscribers('/fourbar/gauges_measured')
                            >= 2 and probe.count_subscribers('/fourbar/trigger') >= 2, 40)
         if ready:
-            probe.create_subscription(JointState, '/fourbar/gauges', lambda m: None, 10)
+            for _ in range(2):
+                probe.create_subscription(JointState, '/fourbar/gauges', lambda m: None, 10)
             ran = spin_until(executor, lambda: procs['sim'].poll() is not None, 40)
-            time.sleep(1.0)                               # the last messages arrive
+            # the compare node may lag on a loaded machine (a fixed 1 s let it score 11 of 16
+            # revolutions once): stop it only when no new score came for 2 s
+            spin_until(executor, lambda: bool(scored) and time.monotonic() - scored[-1] > 2.0, 40)
     finally:
         executor.shutdown()
         probe.destroy_node()
@@ -305,6 +314,8 @@ def test_live_run_recorded_and_compared_offline_reproduces_the_live_scores(conte
     assert ready and ran, f'{"sim hung" if ready else "no subscribers"}\n{logs}'
     assert all(rc == 0 for rc, _ in outs.values()), logs
     live = json.loads((tmp_path / 'live' / 'report.json').read_text())
+    # live scores came while it ran (the last revolutions are decided when it finishes)
+    assert 0 < len(scored) <= live['revolutions']['used'], (len(scored), live['revolutions'])
     offline, _, _ = compare_files(bag, str(cfg), tmp_path / 'offline')
     assert live['revolutions']['used'] >= 14, live['revolutions']
     assert 'sample_gap' not in live['warning_counts'], live['warnings']
