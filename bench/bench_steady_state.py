@@ -21,6 +21,11 @@ thesis 33-40 / 94 ms (11 iterations), SLS 46-50 / 168 ms (12), 8 elements 49-55 
 16 elements 87-97 / 1400 ms (13), 32 elements 217-273 / 710 ms (15); strain diff <= 4.9e-10
 of p-p; ~480 B a step and state number at every mesh.  Before the pin-block reordering and the
 frequency-domain inertia: 57 / 79 / 116 / 243 / 860 ms cold, 13 / 13 / 16 / 24 / 42 iterations.
+DIA band products and Givens GMRES (09:05-09:12, load 0.4-3.4, alternating runs of the previous
+code and this one): GMRES CPU an iteration 0.91-1.08 / 1.42-1.67 / 6.7-7.8 ms against
+1.02-1.15 / 1.59-1.81 / 8.0-8.8 ms (thesis / 8 / 32 elements), solve with set-up 26-29 /
+37-43 / 155-178 against 27-28.7 / 39-44 / 183-196 ms; the whole cold steady state 38-40 / 48-53
+/ 197-203 against 38-40 / 49-56 / 199-217 ms, within the noise at the thesis mesh.
 """
 import argparse
 import copy

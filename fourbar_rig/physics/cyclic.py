@@ -17,11 +17,11 @@ a instead (u and v have none there).
 
 GMRES solves it, right-preconditioned by the revolution-averaged system in coordinates where
 the pin block's stiffness is constant (cyclic_preconditioner.py).  The operator's products:
-C v + K u at every instant by block-diagonal CSR (band_rows.py); the inertia term in the
-frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus, on the pin
-block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that turns):
-W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)) -- three FFTs of the sequence a product,
-not five, and no CSR product for M.  Memory: O(N n).
+C v + K u at every instant by one block-diagonal DIA product each (band_rows.py); the inertia
+term in the frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus,
+on the pin block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that
+turns): W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)) -- three FFTs of the sequence a
+product, not five, and no band product for M.  Memory: O(N n).
 """
 
 __all__ = ['PeriodicSolution', 'cyclic_steady_state', 'gmres']
@@ -76,7 +76,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     n, S = md.n, md.pin_block()
     tf = transfer(sc, N, h)
     lay = BandLayout(md, N)
-    Mr, Cr, Kr = BandRows(lay, tr.M, csr=False), BandRows(lay, tr.C), BandRows(lay, tr.K)
+    Mr, Cr, Kr = BandRows(lay, tr.M, dia=False), BandRows(lay, tr.C), BandRows(lay, tr.K)
     Mbar = Mr.mean_csr()
     dM = Mr.block(S, S) - Mbar[S][:, S].toarray()                   # (N, |S|, |S|)
     rfft, irfft = np.fft.rfft, np.fft.irfft
@@ -140,8 +140,10 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
 def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
           max_iterations: int, restart: int = 60) -> tuple[np.ndarray, int]:
     """x with |apply(x) - b| <= tol |b| (2-norm) by restarted GMRES (Saad & Schultz 1986;
-    Arnoldi by classical Gram-Schmidt, repeated when it cancels: Kahan's "twice is enough"),
-    and the number of products taken."""
+    Arnoldi by classical Gram-Schmidt, repeated when it cancels: Kahan's "twice is enough";
+    the Hessenberg least-squares problem by Givens rotations updated a column at a time, its
+    residual the last entry of the rotated right-hand side: Saad 2003, sec. 6.5.3), and the
+    number of products taken."""
     x, total, target = np.zeros_like(b), 0, tol * np.linalg.norm(b)
     while True:
         r = b - apply(x) if total else b.copy()
@@ -149,27 +151,37 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
         if beta <= target or total >= max_iterations:
             return x, total
         V = np.empty((restart + 1, b.size))
-        H = np.zeros((restart + 1, restart))
+        R = np.zeros((restart, restart))           # the rotated Hessenberg matrix
+        cs, sn, g = np.zeros(restart), np.zeros(restart), np.zeros(restart + 1)
+        g[0] = beta
         V[0] = r / beta
         for j in range(restart):
             w = apply(V[j])
             total += 1
             norm = np.linalg.norm(w)
+            hc = np.zeros(j + 2)
             for _ in range(2):         # a second pass only if the first lost digits
                 c = V[:j + 1] @ w
                 w -= c @ V[:j + 1]
-                H[:j + 1, j] += c
-                H[j + 1, j], last = np.linalg.norm(w), norm
-                norm = H[j + 1, j]
+                hc[:j + 1] += c
+                hc[j + 1], last = np.linalg.norm(w), norm
+                norm = hc[j + 1]
                 if norm > 0.7 * last:
                     break
-            e = np.zeros(j + 2)
-            e[0] = beta
-            y = np.linalg.lstsq(H[:j + 2, :j + 1], e, rcond=None)[0]
-            done = np.linalg.norm(H[:j + 2, :j + 1] @ y - e) <= target
-            if done or H[j + 1, j] == 0.0 or total >= max_iterations:
+            for i in range(j):                      # the previous rotations on the column
+                hc[i], hc[i + 1] = cs[i] * hc[i] + sn[i] * hc[i + 1], \
+                    -sn[i] * hc[i] + cs[i] * hc[i + 1]
+            rho = np.hypot(hc[j], hc[j + 1])
+            cs[j], sn[j] = (hc[j] / rho, hc[j + 1] / rho) if rho > 0 else (1.0, 0.0)
+            R[:j + 1, j] = hc[:j + 1]
+            R[j, j] = rho
+            g[j + 1], g[j] = -sn[j] * g[j], cs[j] * g[j]
+            done = abs(g[j + 1]) <= target
+            if done or norm == 0.0 or total >= max_iterations:
                 break
-            V[j + 1] = w / H[j + 1, j]
+            V[j + 1] = w / norm
+        y = np.linalg.solve(R[:j + 1, :j + 1], g[:j + 1]) if R[j, j] != 0 else \
+            np.linalg.lstsq(R[:j + 1, :j + 1], g[:j + 1], rcond=None)[0]
         x = x + y @ V[:j + 1]
         if done:            # (the true residual may sit a little above: rounding, not Arnoldi)
             return x, total

@@ -90,11 +90,10 @@ def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: Band
     near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
     win = np.arange(max(S.min() - HALF_BAND, 0), min(S.max() + HALF_BAND + 1, n))
     inS = np.searchsorted(win, S)                  # S's place among the columns rows S reach
-    every = np.arange(n)
 
     def averaged(rows: BandRows) -> np.ndarray:
         """The time average of T^ A(t) T (T the identity off S), dense (n, n)."""
-        out = rows.block(every, every, rows.W.mean(axis=0, keepdims=True))[0]
+        out = rows.mean_csr().toarray()
         AS = rows.block(S, win)                                       # (N, |S|, |win|)
         AS[:, :, inS] = AS[:, :, inS] @ T
         TtAS = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, len(win))

@@ -65,6 +65,25 @@ def test_gmres_solves_a_nonsymmetric_system_in_at_most_n_products():
     assert products1 <= n and products <= 200
 
 
+def test_gmres_takes_the_minimal_residual_of_each_krylov_space():
+    """Independent reference: the least-squares minimum of |A x - b| over the explicit Krylov
+    space span(b, Ab, ..., A^(j-1) b) (orthonormalised by QR); and I + (rank k) needs k + 1."""
+    rng = np.random.default_rng(11)
+    n = 30
+    A = np.eye(n) * 3 + rng.standard_normal((n, n)) / np.sqrt(n)
+    b = rng.standard_normal(n)
+    for j in (1, 3, 6):
+        x, products = gmres(lambda v: A @ v, b, 1e-14, j)
+        Kr = np.linalg.qr(np.stack([np.linalg.matrix_power(A, i) @ b for i in range(j)], 1))[0]
+        c = np.linalg.lstsq(A @ Kr, b, rcond=None)[0]
+        assert products == j
+        assert np.isclose(np.linalg.norm(A @ x - b), np.linalg.norm(A @ Kr @ c - b), rtol=1e-8)
+    k = 4
+    B = np.eye(n) + rng.standard_normal((n, k)) @ rng.standard_normal((k, n)) / n
+    x, products = gmres(lambda v: B @ v, b, 1e-10, 50)
+    assert products <= k + 1 and np.linalg.norm(B @ x - b) <= 1e-9 * np.linalg.norm(b)
+
+
 def test_where_gmres_stalls_the_one_revolution_map_gives_the_same_steady_state(monkeypatch):
     cfg = config(3.0)
     good = Simulation(cfg).steady_state()
