@@ -159,28 +159,11 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one message (raw CDR ``data``) with its receive and send times [ns]."""
         with self._lock:
-            self._check_open()
-            if topic not in self._topics:
-                raise BagError(f'topic {topic!r} was not added to the bag before writing')
-            cur = self._files[-1]
-            if cur['message_count'] and (
-                    (self.max_bag_duration_ns and
-                     log_time_ns - cur['starting_time_ns'] > self.max_bag_duration_ns) or
-                    (self.max_bag_size and self._sink.tell() > self.max_bag_size)):
-                self._guard(self._split)
-                cur = self._files[-1]
+            cur = self._file_for(topic, log_time_ns)
             pub = log_time_ns if publish_time_ns is None else publish_time_ns
             self._guard(self._writer.add_message, self._channels[topic], int(log_time_ns),
                         data, int(pub), int(sequence) & 0xFFFFFFFF)
-            if cur['message_count'] == 0:
-                cur['starting_time_ns'] = log_time_ns
-                self._file_end = log_time_ns
-            else:
-                cur['starting_time_ns'] = min(cur['starting_time_ns'], log_time_ns)
-                self._file_end = max(self._file_end, log_time_ns)
-            cur['duration_ns'] = self._file_end - cur['starting_time_ns']
-            cur['message_count'] += 1
-            self._topics[topic]['count'] += 1
+            self._count(cur, topic, log_time_ns, log_time_ns, 1)
 
     def write_batch(self, topic: str, datas: Sequence[bytes], log_times_ns: Sequence[int],
                     publish_times_ns: Sequence[int], sequences: Sequence[int]) -> None:
@@ -190,33 +173,52 @@ class BagWriter:
         if n == 0:
             return
         with self._lock:
-            self._check_open()
-            if topic not in self._topics:
-                raise BagError(f'topic {topic!r} was not added to the bag before writing')
+            self._check_writable(topic)
             log = np.asarray(log_times_ns, np.int64)
-            cur = self._files[-1]
-            if cur['message_count'] and (
-                    (self.max_bag_duration_ns and
-                     int(log.max()) - cur['starting_time_ns'] > self.max_bag_duration_ns) or
-                    (self.max_bag_size and self._sink.tell() > self.max_bag_size)):
-                if self.max_bag_duration_ns:      # split exactly where a message would: one
-                    for i in range(n):            # at a time (a split is rare)
-                        self.write(topic, datas[i], int(log[i]), int(publish_times_ns[i]),
-                                   int(sequences[i]))
-                    return
-                self._guard(self._split)
-                cur = self._files[-1]
+            if self.max_bag_duration_ns and self._due_split(int(log.max())):
+                for i in range(n):      # split exactly where a message would: one at a time
+                    self.write(topic, datas[i], int(log[i]), int(publish_times_ns[i]),
+                               int(sequences[i]))           # (a split is rare)
+                return
+            cur = self._file_for(topic, int(log.max()))
             self._guard(self._writer.add_messages, self._channels[topic], log, datas,
                         publish_times_ns, np.asarray(sequences, np.int64) & 0xFFFFFFFF)
-            lo, hi = int(log.min()), int(log.max())
-            if cur['message_count'] == 0:
-                cur['starting_time_ns'], self._file_end = lo, hi
-            else:
-                cur['starting_time_ns'] = min(cur['starting_time_ns'], lo)
-                self._file_end = max(self._file_end, hi)
-            cur['duration_ns'] = self._file_end - cur['starting_time_ns']
-            cur['message_count'] += n
-            self._topics[topic]['count'] += n
+            self._count(cur, topic, int(log.min()), int(log.max()), n)
+
+    def _due_split(self, newest_log_ns: int) -> bool:
+        """Whether a message received at ``newest_log_ns`` [ns] starts the next split file:
+        the current one holds messages and would outlast max_bag_duration or has outgrown
+        max_bag_size."""
+        cur = self._files[-1]
+        return bool(cur['message_count']) and bool(
+            (self.max_bag_duration_ns and
+             newest_log_ns - cur['starting_time_ns'] > self.max_bag_duration_ns) or
+            (self.max_bag_size and self._sink.tell() > self.max_bag_size))
+
+    def _check_writable(self, topic: str) -> None:
+        """A closed writer or a topic not added is a BagError."""
+        self._check_open()
+        if topic not in self._topics:
+            raise BagError(f'topic {topic!r} was not added to the bag before writing')
+
+    def _file_for(self, topic: str, newest_log_ns: int) -> dict:
+        """The file entry that takes messages of ``topic`` up to ``newest_log_ns`` [ns],
+        splitting first when due (see _check_writable for the errors)."""
+        self._check_writable(topic)
+        if self._due_split(newest_log_ns):
+            self._guard(self._split)
+        return self._files[-1]
+
+    def _count(self, cur: dict, topic: str, lo: int, hi: int, n: int) -> None:
+        """Account ``n`` messages of ``topic`` received in [lo, hi] [ns] to file entry ``cur``."""
+        if cur['message_count'] == 0:
+            cur['starting_time_ns'], self._file_end = lo, hi
+        else:
+            cur['starting_time_ns'] = min(cur['starting_time_ns'], lo)
+            self._file_end = max(self._file_end, hi)
+        cur['duration_ns'] = self._file_end - cur['starting_time_ns']
+        cur['message_count'] += n
+        self._topics[topic]['count'] += n
 
     def add_rig_metadata(self, data: dict[str, str]) -> None:
         """Merge ``data`` (str -> str) into the ``fourbar_rig`` metadata record; write it now."""
