@@ -12,6 +12,7 @@ import base64
 import json
 import math
 import os
+import signal
 import socket
 import struct
 import subprocess
@@ -33,7 +34,8 @@ from nodes.test_sim_node import installed_sim_node, one_error_line  # noqa: E402
 from support.foxglove_ws import FoxgloveClient, decode_scene_update  # noqa: E402
 
 RATE = 2751.2
-DURATION = 14.0
+DURATION = 300.0     # s, a bound: the test stops the node by SIGINT once it has what it needs
+                     # (with 14 s the node once finished, on CI, before the 28 connections)
 MANY = 8
 
 
@@ -158,7 +160,8 @@ def test_live_view_of_the_installed_node_with_many_and_misbehaving_clients(ros_c
         last = main.collect(2.5)
         status = [json.loads(p) for _, p in last['/fourbar/status']]
         rss1 = rss_kb(proc.pid)
-        out, _ = proc.communicate(timeout=DURATION + 60)
+        proc.send_signal(signal.SIGINT)          # an orderly stop: exit code 0
+        out, _ = proc.communicate(timeout=60)
     finally:
         scorer.destroy_node()
         for c in clients:
