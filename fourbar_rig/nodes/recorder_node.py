@@ -61,6 +61,8 @@ from fourbar_rig.bag.recording import RECORDER_DEFAULTS, Recording, adapt_qos_re
 
 __all__ = ['RecorderNode', 'main', 'message_class', 'offered_qos']
 
+DRAIN_ROUNDS = 64    # takes at close (each up to raw_take.MAX_TAKE messages a topic)
+
 
 def message_class(type_name: str) -> type | None:
     """The Python class of ``pkg/msg/Type`` (None if its package is not installed)."""
@@ -284,6 +286,13 @@ class RecorderNode(Node):
         """Finish the bag (summary, indexes, metadata.yaml) and log the final report."""
         if self.recording is None or self.recording.writer.closed:
             return
+        if self.failure is None and self.context.ok():
+            # what reached the subscriptions before the stop is written, not dropped with them
+            # (a SIGINT right after the rig's last, acknowledged message lost up to a take
+            # period of it); bounded: a publisher still sending cannot hold the stop off
+            for _ in range(DRAIN_ROUNDS):
+                if not self._raw.take_ready(0.0, self.context):
+                    break
         self._drop_subscriptions()
         try:
             self.recording.close()

@@ -210,6 +210,36 @@ def test_in_process_recorder_records_every_message(context, tmp_path, executor, 
         assert all(pub_t == log_t for log_t, pub_t in times)
 
 
+def test_close_writes_what_reached_the_subscriptions_before_the_stop(context, tmp_path):
+    """Messages the middleware has delivered (every one acknowledged) but the take loop has not
+    taken yet when the recorder stops are written, not dropped with the subscriptions: here
+    nothing spins between the publishing and close(), so all of them are such messages."""
+    from rclpy.duration import Duration
+    bag = tmp_path / 'drain'
+    rec = RecorderNode(context=context, parameter_overrides=[
+        Parameter('output_dir', value=str(bag)), Parameter('array_stamp_index', value=0),
+        Parameter('discovery_period_s', value=0.2), Parameter('executor', value='take')])
+    spinner = rec.make_executor()
+    pub = RigPublisher(context, RATE)
+    try:
+        end = time.monotonic() + 15
+        while min(p.get_subscription_count() for p in (pub.js, pub.ga, pub.cfg)) == 0:
+            assert time.monotonic() < end, 'recorder never subscribed'
+            spinner.spin_once(timeout_sec=0.05)
+        for _ in range(10):              # the latched config record, before the test's part
+            spinner.spin_once(timeout_sec=0.05)
+        pub.start(300)
+        pub.join()
+        assert all(p.wait_for_all_acked(Duration(seconds=10)) for p in (pub.js, pub.ga))
+        rec.close()
+    finally:
+        spinner.shutdown()
+        pub.close()
+        rec.destroy_node()
+    assert_prefix(bag, pub, complete=True)
+    assert bag_info(bag)['topics']['/fourbar/gauges']['message_count'] == 300
+
+
 def test_subprocess_records_late_topics_every_message_and_finishes_on_sigint(context, tmp_path):
     bag = tmp_path / 'sub'
     proc = start_recorder(bag, 'chunk_size:=65536')   # before the topics exist
