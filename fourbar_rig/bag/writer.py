@@ -159,7 +159,8 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one message (raw CDR ``data``) with its receive and send times [ns]."""
         with self._lock:
-            cur = self._file_for(topic, log_time_ns)
+            self._check_writable(topic)
+            cur = self._split_if_due(log_time_ns)
             pub = log_time_ns if publish_time_ns is None else publish_time_ns
             self._guard(self._writer.add_message, self._channels[topic], int(log_time_ns),
                         data, int(pub), int(sequence) & 0xFFFFFFFF)
@@ -180,7 +181,7 @@ class BagWriter:
                     self.write(topic, datas[i], int(log[i]), int(publish_times_ns[i]),
                                int(sequences[i]))           # (a split is rare)
                 return
-            cur = self._file_for(topic, int(log.max()))
+            cur = self._split_if_due(int(log.max()))
             self._guard(self._writer.add_messages, self._channels[topic], log, datas,
                         publish_times_ns, np.asarray(sequences, np.int64) & 0xFFFFFFFF)
             self._count(cur, topic, int(log.min()), int(log.max()), n)
@@ -201,10 +202,9 @@ class BagWriter:
         if topic not in self._topics:
             raise BagError(f'topic {topic!r} was not added to the bag before writing')
 
-    def _file_for(self, topic: str, newest_log_ns: int) -> dict:
-        """The file entry that takes messages of ``topic`` up to ``newest_log_ns`` [ns],
-        splitting first when due (see _check_writable for the errors)."""
-        self._check_writable(topic)
+    def _split_if_due(self, newest_log_ns: int) -> dict:
+        """The file entry that takes messages up to ``newest_log_ns`` [ns], splitting first
+        when due."""
         if self._due_split(newest_log_ns):
             self._guard(self._split)
         return self._files[-1]
