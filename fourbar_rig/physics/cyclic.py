@@ -85,7 +85,8 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         VTk = np.swapaxes(vl.V, 1, 2) @ md.k[vl.elements]                  # (n_ve, 3, 6)
         Wb = (gain[0] / vl.E0[:, None])[:, :, None, None] * VTk[:, None]    # (n_ve, nb, 3, 6)
         Th = ((tf.z[:, None, None] - 1) / (tf.z[:, None, None] - decay[0]))[..., None]
-        pin_ve = np.flatnonzero(np.isin(vl.elements, md.pin_el))
+        pin_ve = vl.elements[np.isin(vl.elements, md.pin_el)]           # viscoelastic pins
+        B_ve = tr.Bpin[:, np.searchsorted(md.pin_el, pin_ve)]           # their pin maps
     plain = bool(np.all(tf.Tu == 1.0))       # u is the unknown itself (no Newmark Nyquist)
     Tuva = np.stack([tf.Tu, tf.Tv, tf.Ta], axis=1)[:, :, None]
     WTa = (tf.Wr * tf.Ta)[:, None]
@@ -99,7 +100,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
 
     def history(u: np.ndarray) -> np.ndarray:
         """Viscoelastic internal variables (N, n_h) of the displacements u (N, n)."""
-        s = md.local_displacements(u, tr.Bp)[:, vl.elements]             # (N, n_ve, 6)
+        s = md.local_displacements(u, tr.Bpin)[:, vl.elements]           # (N, n_ve, 6)
         w = np.einsum('ebij,tej->tebi', Wb, s)
         return irfft(Th * rfft(w, axis=0), N, axis=0).reshape(N, -1)
 
@@ -116,8 +117,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         if vl.active:
             fe = np.zeros((N, md.n_el, 6))
             fe[:, vl.elements] = vl.element_history(history(u))
-            p = vl.elements[pin_ve]
-            fe[:, p] = np.einsum('teji,tej->tei', tr.Bp[:, p], fe[:, p])
+            fe[:, pin_ve] = np.einsum('teji,tej->tei', B_ve, fe[:, pin_ve])
             q += md.scatter(fe)
         G = np.ascontiguousarray((WTa * Y).T)                               # (n, N/2+1)
         P = (Mbar @ G.view(float)).view(complex).T

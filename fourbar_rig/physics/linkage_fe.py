@@ -226,16 +226,15 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         fl[:, p] = np.einsum('teji,tej->tei', Bpin, fl[:, p])
         return fl
 
-    def local_displacements(self, u: np.ndarray, Bp: np.ndarray, *,
-                            pins_only: bool = False) -> np.ndarray:
-        """True local element DOFs of reduced displacements: u (T, n) with Bp (T, n_el, 6, 6)
-        of pin_maps (the identity off the pin elements), or with ``pins_only`` the pin
-        elements' maps (T, 2, 6, 6) of pin_element_maps -> (T, n_el, 6)."""
+    def local_displacements(self, u: np.ndarray, Bpin: np.ndarray) -> np.ndarray:
+        """True local element DOFs of reduced displacements: u (T, n) with the pin elements'
+        maps Bpin (T, 2, 6, 6) of pin_element_maps (every other element's is the identity)
+        -> (T, n_el, 6)."""
         u = np.atleast_2d(u)
         up = np.concatenate([u, np.zeros((u.shape[0], 1))], axis=1)
-        q = up[:, self.dof]                        # Bp is I off the pin elements (pin_maps)
+        q = up[:, self.dof]
         p = self.pin_el
-        q[:, p] = np.einsum('teij,tej->tei', Bp if pins_only else Bp[:, p], q[:, p])
+        q[:, p] = np.einsum('teij,tej->tei', Bpin, q[:, p])
         return q
 
     def axial_forces(self, q_local: np.ndarray) -> np.ndarray:
@@ -254,7 +253,7 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         if self._static is None:       # depends on the element stiffnesses k only
             self._static = StaticCondensation(self)
         u = self._static.solve(Bpin, f)
-        return self.axial_forces(self.local_displacements(u, Bpin, pins_only=True))
+        return self.axial_forces(self.local_displacements(u, Bpin))
 
     def pin_block(self) -> np.ndarray:
         """The DOFs of the two pin elements (sorted): the only rows and columns of the static

@@ -189,7 +189,7 @@ class Integrator:
         if self.axial in ('none', 'quasistatic'):
             return axial_forces_for(md, st, self.axial)[0]
         Bpin = md.pin_element_maps(st)[0]
-        return md.axial_forces(md.local_displacements(u, Bpin, pins_only=True))[0]
+        return md.axial_forces(md.local_displacements(u, Bpin))[0]
 
     def _matrices(self, t, u_for_F, F=None):
         st = self.model.rigid(*self.crank(t))

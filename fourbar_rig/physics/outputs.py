@@ -70,7 +70,7 @@ def compute_outputs(model: FlexibleFourBar, st: LinkageState, U: np.ndarray, V: 
     internal variables.  No output depends on the geometric stiffness' axial forces (the
     first-order torque is inertial), so none are asked for.
     """
-    q = model.local_displacements(U, model.pin_element_maps(st)[0], pins_only=True)
+    q = model.local_displacements(U, model.pin_element_maps(st)[0])
     vl = model.visco
     hist, k_scale = None, None
     if vl.active and H is not None and H.shape[1]:

@@ -395,8 +395,8 @@ class Simulation:
                 np.arange(steps) * (60.0 / rpm / steps))
             st = self.model.rigid(th2, w2, a2)
             H, h = output_operator(self.model, st, self.cfg.crank_inertia)
-            self._maps[key] = (H, h, self.model.pin_maps(st)[0])
-        H, h, Bp = self._maps[key]
+            self._maps[key] = (H, h, self.model.pin_element_maps(st)[0])
+        H, h, Bpin = self._maps[key]
         n = self.model.n
         k = np.arange(len(t)) % steps
         Y = np.empty((len(t), H.shape[1]))
@@ -406,7 +406,7 @@ class Simulation:
         names = output_names(self.model)
         gauges = {m.name: {'strain': Y[:, names.index(f'{m.name}.strain')].copy()}
                   for m in self.model.meshes}
-        correct_gauge_strain(self.model, self.model.local_displacements(X[:, :n], Bp[k]),
+        correct_gauge_strain(self.model, self.model.local_displacements(X[:, :n], Bpin[k]),
                              gauges)
         for m in self.model.meshes:
             Y[:, names.index(f'{m.name}.strain')] = gauges[m.name]['strain']

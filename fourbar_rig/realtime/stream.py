@@ -251,7 +251,7 @@ class RigStream:
         th2, w2, a2 = self.drive.crank_from_psi(psi, ts)
         th2 = np.mod(th2, 2.0 * math.pi)
         st = md.rigid(th2, w2, a2)
-        q = (md.local_displacements(U, md.pin_element_maps(st)[0], pins_only=True) if ts.size
+        q = (md.local_displacements(U, md.pin_element_maps(st)[0]) if ts.size
              else np.zeros((0, md.n_el, 6)))
         hist = None
         if md.visco.active:

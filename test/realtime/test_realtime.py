@@ -139,7 +139,7 @@ def test_gauges_between_grid_instants_are_the_documented_hermite_interpolant(cfg
          + H[2][:, None] * X1[:, :n] + H[3][:, None] * h * X1[:, n:2 * n])
     w = RPM * math.pi / 30
     st = md.rigid(w * t, np.full_like(t, w), np.zeros_like(t))
-    ref = gauge_readings(md, md.local_displacements(U, md.pin_maps(st)[0]))
+    ref = gauge_readings(md, md.local_displacements(U, md.pin_element_maps(st)[0]))
     for link in LINKS:
         for q in ('strain', 'w', 'w_rel'):
             np.testing.assert_allclose(gauge(blocks, link, q), ref[link][q], rtol=0,
@@ -159,7 +159,7 @@ def test_gauges_between_grid_instants_within_the_interpolation_bound(cfg, steady
     b = rs.advance_rel(PERIOD)
     h = PERIOD / 360
     st = md.rigid(ss.theta2, ss.omega2, np.zeros_like(ss.t))
-    rates = gauge_readings(md, md.local_displacements(ss.states[:, n:2 * n], md.pin_maps(st)[0]))
+    rates = gauge_readings(md, md.local_displacements(ss.states[:, n:2 * n], md.pin_element_maps(st)[0]))
     for link in LINKS:
         g = ss.gauges[link][q].copy()
         g[-1] = g[0]                       # periodic to its residual (~1e-7)
