@@ -103,6 +103,7 @@ class Comparison:
         self.warnings: deque[Problem] = deque(maxlen=MAX_WARNINGS)
         self.warning_counts: dict[str, int] = {}
         self._flags: set[str] = set()
+        self._progress: dict[str, tuple[float, float]] = {}   # _stopped: (newest, ahead then)
         self.last_score = None
         self.n_scored = 0
         self.n_samples = {name: 0 for name in self._streams}   # samples taken, per stream
@@ -247,7 +248,7 @@ class Comparison:
         for name, s in self._streams.items():
             last = s.buffer.last_t
             flag = f'{name}_stopped'
-            if last is not None and self._trig[-1] - last > limit:
+            if last is not None and self._stopped(name, last, self._trig[-1], limit, final):
                 if flag not in self._flags:
                     self._flags.add(flag)
                     self.warn('samples_stopped', f'{name} samples end at t = {last:.4f} s while '
@@ -257,11 +258,24 @@ class Comparison:
                 self._flags.discard(flag)
         last = max((s.buffer.last_t for s in self._streams.values()
                     if s.buffer.last_t is not None), default=None)
-        if last is not None and last - self._trig[-1] > limit \
+        if last is not None and self._stopped('trigger', self._trig[-1], last, limit, final) \
                 and 'triggers_stopped' not in self._flags:
             self._flags.add('triggers_stopped')
             self.warn('triggers_stopped', f'no trigger after t = {self._trig[-1]:.4f} s while '
                        f'samples go on to {last:.4f} s', self._trig[-1])
+
+    def _stopped(self, key: str, newest: float, ahead: float, limit: float, final: bool) -> bool:
+        """Whether a stream whose newest instant is ``newest`` [s] has stopped while another
+        stream has reached ``ahead`` [s]: it is more than ``limit`` [s] behind and -- unless
+        this is the final decision, when everything has arrived -- it has not moved since the
+        other was ``limit`` earlier.  Live streams arrive through separate queues: on a busy
+        machine the gauge samples can lag the triggers by more than ``limit`` while still
+        arriving, and that is a backlog, not a stopped channel (a CI run on 2 loaded cores
+        warned so of the replayed ideal channels)."""
+        seen = self._progress.get(key)
+        if seen is None or seen[0] != newest:          # moved (or first seen): note where
+            seen = self._progress[key] = (newest, ahead)
+        return ahead - newest > limit and (final or ahead - seen[1] > limit)
 
     def _cut(self, stream, name, a, b):
         t, y = stream.buffer.window(a, b)

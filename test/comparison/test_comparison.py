@@ -197,6 +197,35 @@ def test_missing_spurious_and_stopped_streams_are_warnings_not_crashes():
     assert comp.speed_ok and 'speed_mismatch' not in codes
 
 
+def test_live_samples_that_lag_the_triggers_are_a_backlog_but_a_stop_is_reported():
+    """Live, the triggers and the samples come through separate queues: samples still arriving
+    4 revolutions behind the triggers (a busy machine) are not a stopped channel; samples that
+    stop while the triggers go on are, before the end (a CI run on 2 loaded cores warned of a
+    replayed backlog)."""
+    trace = synthetic_trace()
+    t, v, trig = sampled(trace, 342.0, 20, 2751.2)
+    period = 60.0 / 342.0
+    for stop_at in (None, 12.0):
+        comp = Comparison(SpeedProbe(trace), nominal_rpm=342.0)
+        warned_at = None
+        for k in range(1, 81):                        # 80 checks, a quarter revolution apart
+            now = k * period / 4
+            comp.add_triggers(trig[(trig > now - period / 4) & (trig <= now)])
+            lag = now - 4 * period                    # samples 4 revolutions behind
+            if stop_at is not None:
+                lag = min(lag, stop_at * period)
+            sel = (t > lag - period / 4) & (t <= lag) if lag > 0 else np.zeros(t.size, bool)
+            comp.add_samples(t[sel], v[sel])
+            comp.process()
+            if warned_at is None and 'samples_stopped' in comp.warning_counts:
+                warned_at = now / period
+        if stop_at is None:
+            assert warned_at is None, f'a backlog reported stopped at revolution {warned_at}'
+        else:    # last moved when the triggers were at stop_at + 4; 3 (stall_revolutions) later
+            assert warned_at is not None and stop_at + 7 < warned_at <= stop_at + 8.25
+        assert comp.warning_counts.get('samples_stopped', 0) == (stop_at is not None)
+
+
 def test_infinite_or_absurd_live_samples_are_missing_not_scored():
     """A live stream cannot be refused like a file: a value beyond +-1e12 or infinite is taken
     as missing (its channel's revolution left out, as for NaN), warned once per batch, and no
