@@ -15,7 +15,10 @@ Run as a script (not collected by pytest):  python bench/bench_metrics.py [--qui
    run time): a fresh interpreter that imports the package and rates one pair of 10k traces;
    and ``fourbar-rig compare`` of a 10,000-sample CSV (342 rpm steel preset, 5 kHz, 11
    revolutions) against the model, writing report.json and overlay.png: the median of R runs
-   (wall time, CPU time user + sys, peak RSS of that process alone, by os.wait4), beside the
+   (wall time, CPU time user + sys, peak RSS of that process alone over both its images --
+   the scores, then the overlay drawn by an exec'd fresh interpreter, cli/compare_overlay.py --
+   by os.wait4), and the same command in one image (main() called with its arguments: the
+   overlay drawn in the scoring interpreter) for the difference, beside the
    baseline ``python -c "import numpy"`` in the same run, with the load average before and
    after. Budget (issue 11): 1.5 s and 100 MB.
 --quick: one repetition (R = 2), no 100k, baselines at 1k (what CI runs so the script cannot
@@ -178,12 +181,15 @@ def whole_process(cmd, env=None):
     return float(fields[1]), float(fields[2]), int(fields[3]) / 1024
 
 
+def medians(got):
+    """Median wall [s], CPU [s] and peak RSS [MiB] of whole_process results."""
+    return tuple(statistics.median(g[i] for g in got) for i in range(3))
+
+
 def median_process(cmd, env, runs):
     """Median wall [s], CPU [s] and peak RSS [MiB] of `runs` runs of cmd, and every wall time."""
     got = [whole_process(cmd, env) for _ in range(runs)]
-    walls = [g[0] for g in got]
-    return (statistics.median(walls), statistics.median(g[1] for g in got),
-            statistics.median(g[2] for g in got), walls)
+    return medians(got) + ([g[0] for g in got],)
 
 
 def write_csv(path, n, fs=5000.0, rpm=342.0):
@@ -254,15 +260,24 @@ def main(argv=None):
           f'peak RSS {rss:.0f} MiB')
     cli = pathlib.Path(sys.executable).parent / 'fourbar-rig'
     if cli.exists():
+        one = 'import sys\nfrom fourbar_rig.cli.main import main\nsys.exit(main(sys.argv[1:]))\n'
         with tempfile.TemporaryDirectory() as tmp:
             csv = os.path.join(tmp, 'rig.csv')
             write_csv(csv, 10000)
-            sec, cpu, rss, walls = median_process(
-                [sys.executable, str(cli), 'compare', csv, '--config', 'steel_342rpm',
-                 '--report', os.path.join(tmp, 'r')], env, runs)
+            args = ['compare', csv, '--config', 'steel_342rpm', '--report']
+            two_images, one_image = [], []       # alternating runs: the same machine state
+            for _ in range(runs):
+                two_images.append(whole_process([sys.executable, str(cli)] + args
+                                                + [os.path.join(tmp, 'r')], env))
+                one_image.append(whole_process([sys.executable, '-c', one] + args
+                                               + [os.path.join(tmp, 'r1')], env))
+        (sec, cpu, rss), walls = medians(two_images), [g[0] for g in two_images]
+        sec1, cpu1, rss1 = medians(one_image)
         print(f'fourbar-rig compare of a 10,000-sample CSV: {sec:.2f} s wall '
               f'({", ".join(f"{w:.2f}" for w in walls)}), {cpu:.2f} s CPU, peak RSS '
               f'{rss:.0f} MiB; {sec / base_wall:.1f}x the numpy import')
+        print(f'   the same in one image (overlay drawn where it was scored): {sec1:.2f} s '
+              f'wall, {cpu1:.2f} s CPU, peak RSS {rss1:.0f} MiB')
         print(f'   budget 1.5 s: {"met" if sec < 1.5 else "NOT met"} (wall); 100 MB: '
               f'{"met" if rss * 2**20 < 100e6 else "NOT met"}; load average after '
               f'{os.getloadavg()[0]:.1f}')

@@ -19,12 +19,15 @@ gauges_topic=...`` picks one). ``--dtw-band`` sets the ISO/TS 18571 DTW band: ``
 whole samples (``36``). Prints the summary and where the report went. Exit status 0,
 1 when no revolution could be scored, 2 with one line on stderr for bad input (FourbarError).
 
-For ``fourbar_rig/cli.py``: ``from .compare_cli import register_compare`` and append it to
-``_EXTENSIONS`` (``register_compare(sub)`` adds the sub-command to an argparse subparsers).
+The scores are computed here; the summary and overlay.png come from a fresh image of the same
+process, :mod:`fourbar_rig.cli.compare_overlay` (the model's libraries and matplotlib are never
+resident together: issue 11's memory budget). ``register_compare(sub)`` adds the sub-command to
+an argparse subparsers (fourbar_rig/cli/main.py).
 """
 
 import argparse
 import os
+import sys
 from typing import Any
 
 from fourbar_rig.errors import ConfigError, MetricsError
@@ -85,10 +88,11 @@ def compare_files(measured: str | os.PathLike[str], config: str,
                   report_dir: str | os.PathLike[str],
                   simulated: str | os.PathLike[str] | None = None, reference: str = 'model',
                   quantity: str | None = None, n_grid: int = 360, speed_tolerance: float = 0.01,
-                  input_map: Any = None, dtw_band: Any = 'standard'
-                  ) -> tuple[dict[str, Any], str, str]:
+                  input_map: Any = None, dtw_band: Any = 'standard', overlay: bool = True
+                  ) -> tuple[dict[str, Any], str, str | None]:
     """Run one offline comparison; returns (report dict, json path, png path).
-    dtw_band : DtwBand or its text (see the module docstring)."""
+    dtw_band : DtwBand or its text (see the module docstring). overlay False: no PNG (png
+    path None) and matplotlib not imported."""
     from fourbar_rig.comparison.engine import Comparison
     from fourbar_rig.comparison.input_map import InputMap
     from fourbar_rig.comparison.iso18571 import DtwBand
@@ -126,23 +130,48 @@ def compare_files(measured: str | os.PathLike[str], config: str,
                       f'rpm, the configuration at {cfg.rpm:g} rpm')
     feed(comp, rec)
     report = build_report(comp, rec.label, cfg.name, extra, channels=rec.channels)
+    if not overlay:
+        jpath, _ = write_report(report, report_dir)
+        return report, jpath, None
     from fourbar_rig.comparison.plots import overlay_figure     # matplotlib: only for the PNG
     jpath, ppath = write_report(report, report_dir, overlay_figure(report))
-    assert ppath is not None
     return report, jpath, ppath
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from fourbar_rig.comparison.report import summary_lines
-    report, jpath, ppath = compare_files(args.measured, args.config, args.report,
-                                         args.simulated, args.reference, args.quantity,
-                                         args.n_grid, args.speed_tolerance,
-                                         _input_map(args.map), args.dtw_band)
-    for line in summary_lines(report):
-        print(line)
-    print(f'report: {jpath}')
-    print(f'overlay: {ppath}')
-    return 0 if report['per_revolution'] else 1
+    """Score, write report.json, then finish (summary, overlay.png): in a fresh image of this
+    process (:mod:`fourbar_rig.cli.compare_overlay`, why there) when this is the process' own
+    command line (``args.own_process``), never returning unless the interpreter cannot be
+    executed; here otherwise (main() called from Python: tests, notebooks)."""
+    report, jpath, _ = compare_files(args.measured, args.config, args.report, args.simulated,
+                                     args.reference, args.quantity, args.n_grid,
+                                     args.speed_tolerance, _input_map(args.map), args.dtw_band,
+                                     overlay=False)
+    from fourbar_rig.comparison.report import REPORT_PNG
+    ppath = os.path.join(os.path.dirname(jpath), REPORT_PNG)
+    status = 0 if report['per_revolution'] else 1
+    if getattr(args, 'own_process', False):
+        _exec_overlay(jpath, ppath, status)
+    from fourbar_rig.cli.compare_overlay import main as finish
+    return finish([jpath, ppath, str(status)])
+
+
+def _exec_overlay(jpath: str, ppath: str, status: int) -> None:
+    """Replace this process' image with ``python -m fourbar_rig.cli.compare_overlay`` on the
+    same package (its directory first on PYTHONPATH); returns only if that cannot start."""
+    if not sys.executable or not os.access(sys.executable, os.X_OK):
+        return
+    import fourbar_rig
+    root = os.path.dirname(os.path.dirname(os.path.abspath(fourbar_rig.__file__)))
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (root, env.get('PYTHONPATH')) if p)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        os.execve(sys.executable, [sys.executable, '-m', 'fourbar_rig.cli.compare_overlay',
+                                   jpath, ppath, str(status)], env)
+    except OSError:
+        return
 
 
 def register_compare(sub: "argparse._SubParsersAction[argparse.ArgumentParser]"

@@ -11,12 +11,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from fourbar_rig.comparison.state import LINKS
+from fourbar_rig.comparison.summary import fmt
 
 PLOT_SCALE = {'strain': (1e6, 'µε'), 'w_rel': (1e3, 'mm'), 'w': (1e3, 'mm')}
-
-
-def _fmt(value: object, spec: str) -> str:
-    return 'n/a' if value is None else format(value, spec)
 
 
 def overlay_figure(report: dict[str, Any]) -> Figure:
@@ -40,9 +37,9 @@ def overlay_figure(report: dict[str, Any]) -> Figure:
                     ls='--', label='simulated')
         m = (report['average'] or {}).get(link)
         if m:
-            ax.set_title(f'{link}: ISO/TS 18571 {_fmt(m["iso_rating"], ".3f")} ({m["iso_grade"]}), '
-                         f'Sprague-Geers M {_fmt(m["sprague_geers_m"], "+.3f")} P '
-                         f'{_fmt(m["sprague_geers_p"], ".3f")}', fontsize=9)
+            ax.set_title(f'{link}: ISO/TS 18571 {fmt(m["iso_rating"], ".3f")} ({m["iso_grade"]}), '
+                         f'Sprague-Geers M {fmt(m["sprague_geers_m"], "+.3f")} P '
+                         f'{fmt(m["sprague_geers_p"], ".3f")}', fontsize=9)
         ax.set_ylabel(f'{link} midspan {report["quantity"]} [{unit}]')
         ax.grid(True, alpha=0.3)
         ax.axhline(0.0, color='k', lw=0.5)
