@@ -11,11 +11,11 @@ export MPLBACKEND := Agg
 
 .PHONY: rig test bench install clean
 
-$(VENV)/.deps: requirements.txt
+$(VENV)/.deps: requirements.txt constraints.txt
 	@command -v $(PY) >/dev/null || { echo "need $(PY) (ROS 2 Kilted wheels are built for CPython 3.11)"; exit 1; }
 	$(PY) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q -r requirements.txt
+	$(VENV)/bin/pip install -q -r requirements.txt -c constraints.txt
 	touch $@
 
 $(VENV)/.installed: $(VENV)/.deps setup.py setup.cfg package.xml $(shell find fourbar_rig config launch scripts -type f 2>/dev/null)
