@@ -18,6 +18,8 @@ element's equation, which counted the mass-proportional damping as a drag the fr
 
 __all__ = ['compute_outputs', 'gauge_readings']
 
+from functools import lru_cache
+
 import numpy as np
 
 from fourbar_rig.physics.beam import shape_functions
@@ -27,6 +29,19 @@ from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
 Gauges = dict[str, dict[str, np.ndarray]]
 """Gauge quantities by link, then by name ('w', 'w_rel', 'strain', 'moment'): arrays (T,)."""
+
+
+@lru_cache(maxsize=64)
+def _gauge_rows(xi: float, L: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (6,) of Nw and d2Nw/dx2 at xi of an element of length L [m]: a gauge's fixed
+    interpolation, computed once (the real-time rig reads its gauges ~20 times a second; the
+    shape functions were ~17 % of a tick's fixed cost).  Read-only arrays."""
+    _, Nw, _, ddNw = shape_functions(np.array([xi]), L)
+    rows = (Nw[0, 0] if Nw.ndim == 3 else Nw[0]).copy(), \
+        (ddNw[0, 0] if ddNw.ndim == 3 else ddNw[0]).copy()
+    for r in rows:
+        r.setflags(write=False)
+    return rows
 
 
 def gauge_readings(model: FlexibleFourBar, q_local: np.ndarray,
@@ -43,10 +58,10 @@ def gauge_readings(model: FlexibleFourBar, q_local: np.ndarray,
         scale[model.visco.elements] = model.visco.E_inf / model.visco.E0
     for mesh in model.meshes:
         k = offset + mesh.gauge_element
-        _, Nw, _, ddNw = shape_functions(np.array([mesh.gauge_xi]), mesh.L[mesh.gauge_element])
+        Nw, ddNw = _gauge_rows(float(mesh.gauge_xi), float(mesh.L[mesh.gauge_element]))
         qk = q_local[:, k]
-        w = qk @ Nw[0, 0] if Nw.ndim == 3 else qk @ Nw[0]
-        kappa = qk @ (ddNw[0, 0] if ddNw.ndim == 3 else ddNw[0])
+        w = qk @ Nw
+        kappa = qk @ ddNw
         eps_axial = (qk[:, 3] - qk[:, 0]) / mesh.L[mesh.gauge_element]
         h = mesh.depth[mesh.gauge_element]
         w_B = q_local[:, offset + mesh.n_elements - 1, 4]
@@ -123,8 +138,7 @@ def output_operator(model: FlexibleFourBar, st: LinkageState,
     row, offset = 0, 0
     for mesh in model.meshes:
         k = offset + mesh.gauge_element
-        _, Nw, _, ddNw = shape_functions(np.array([mesh.gauge_xi]), mesh.L[mesh.gauge_element])
-        Nw, ddNw = Nw.reshape(-1, 6)[0], ddNw.reshape(-1, 6)[0]
+        Nw, ddNw = _gauge_rows(float(mesh.gauge_xi), float(mesh.L[mesh.gauge_element]))
         Lk = local_rows(k)
         LB = local_rows(offset + mesh.n_elements - 1)
         w = np.einsum('i,tin->tn', Nw, Lk)
