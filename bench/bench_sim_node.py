@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """CPU use, sample lateness and what a shallow subscriber gets from the sim node at real time.
 
-Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) four times in
+Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) five times in
 a row, each for the same simulated time, on the default preset (steel_342rpm):
 
+0. after, as the issue states the condition: paced (groups of 4), the depth-5 subscriber below
+   the only reader of <prefix>/gauges (its own arrivals give the lateness), <prefix>/ideal taken
+   by the second subscriber process;
 1. after: paced publishing (``publish_group`` 4: each 50 ms block released in groups of 4
    samples as they fall due) with the node's Fast DDS profile (realtime/dds_profile.py);
 2. paced with Fast DDS's defaults (a profile file stating them: the node then loads none of its
@@ -17,8 +20,9 @@ last 5, raw, on the SingleThreadedExecutor as ``ros2 topic hz`` spins; test/supp
 shallow_subscriber.py): the fraction of the samples it gets and the rate it measures
 ((n - 1) / arrival span, what ``ros2 topic hz`` averages).
 
-This process takes <prefix>/gauges (raw) and measures its lateness; a second subscriber process
-takes <prefix>/ideal, so both per-sample topics go to remote readers.
+In runs 1-4 this process also takes <prefix>/gauges (raw, reliable, a recorder's QoS) and
+measures its lateness; a second subscriber process takes <prefix>/ideal in every run, so both
+per-sample topics go to remote readers.
 
 Reported: process CPU time / wall time of each over a window after warm-up (from
 /proc/<pid>/stat), their ratio, the node's own worst lateness (wall time a block's oldest sample
@@ -130,7 +134,8 @@ DEFAULTS_PROFILE = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
                     '</nack_supression_duration></times></data_writer></profiles></dds>\n')
 
 
-def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaults=False):
+def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaults=False,
+            gauge_listener=True):
     import numpy as np
     import rclpy
     from rclpy.node import Node
@@ -151,7 +156,8 @@ def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaul
     def on_sample(data):
         lateness.append(time.time_ns() - header_stamp_ns(data))
 
-    node.create_subscription(JointState, f'{PREFIX}/gauges', on_sample, q, raw=True)
+    if gauge_listener:
+        node.create_subscription(JointState, f'{PREFIX}/gauges', on_sample, q, raw=True)
     node.create_subscription(String, f'{PREFIX}/status',
                              lambda m: status.append(json.loads(m.data)), 10)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''),
@@ -208,11 +214,16 @@ def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaul
     lat = np.array(lateness[:received]) * 1e-9
     last = status[-1]
     published = int(last['samples'])
-    return {'cpu_fraction': (c1 - c0) / (w1 - w0), 'received_per_s': received / (w1 - w0),
+    sub = {f'sub_lateness_{k}_s': float(np.percentile(lat, p)) if lat.size else float('nan')
+           for k, p in (('p50', 50), ('p99', 99), ('max', 100))}
+    if not gauge_listener:        # the depth-5 subscriber's own arrivals, its whole run
+        sub = {f'sub_lateness_{k}_s': shallow_report[f'lateness_{k}_s'] or float('nan')
+               for k in ('p50', 'p99', 'max')}
+    rate = received / (w1 - w0) if gauge_listener else \
+        shallow_report['count'] / max(published / RATE, 1e-9)       # over the node's run
+    return {'cpu_fraction': (c1 - c0) / (w1 - w0), 'received_per_s': rate,
             'node_worst_lateness_s': last['worst_lateness_s'], 'overruns': last['overruns'],
-            'sub_lateness_p50_s': float(np.percentile(lat, 50)) if lat.size else float('nan'),
-            'sub_lateness_p99_s': float(np.percentile(lat, 99)) if lat.size else float('nan'),
-            'sub_lateness_max_s': float(lat.max()) if lat.size else float('nan'),
+            **sub,
             'rtf': last['real_time_factor_mean'], 'publish_errors': last['publish_errors'],
             'shallow_fraction': shallow_report['unique'] / max(published, 1),
             'shallow_rate_hz': shallow_report['rate_hz']}
@@ -236,6 +247,7 @@ def main():
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     seconds = args.seconds or (4.0 if args.quick else 20.0)
     ex = args.shallow_executor
+    alone = measure(seconds, False, 4, ex, gauge_listener=False)
     rig = measure(seconds, False, 4, ex)
     defaults = measure(seconds, False, 4, ex, dds_defaults=True)
     before = measure(seconds, False, 0, ex)
@@ -243,7 +255,8 @@ def main():
     load = os.getloadavg()[0]
     print(f'sim_node, steel_342rpm at real time, {seconds:g} s window ({RATE} Hz; gauges and ideal '
           f'each taken by another process; load average {load:.1f} on {os.cpu_count()} cores):')
-    for name, r in (('after: paced, groups of 4', rig), ('paced, Fast DDS defaults', defaults),
+    for name, r in (('after, one gauges reader', alone), ('after: paced, groups of 4', rig),
+                    ('paced, Fast DDS defaults', defaults),
                     ('before: a block at once', before), ('baseline (publishing only)', base)):
         print(f'  {name:27s} CPU {100 * r["cpu_fraction"]:5.1f} % of a core, '
               f'{r["received_per_s"]:6.0f} msg/s received, RTF {r["rtf"]:.3f}, '
@@ -253,6 +266,8 @@ def main():
               f'{r["sub_lateness_p99_s"]:.4f}/{r["sub_lateness_max_s"]:.4f} s; '
               f'best-effort depth-5 subscriber ({ex}) got '
               f'{100 * r["shallow_fraction"]:.1f} %, measured {r["shallow_rate_hz"]:.1f} Hz')
+    print(f'  one gauges reader: the depth-5 subscriber the only reader of gauges (lateness from its '
+          f'own arrivals), as the issue states it; the other lines add a reliable gauges reader')
     print(f'  paced / before: depth-5 fraction {rig["shallow_fraction"] / max(before["shallow_fraction"], 1e-9):.1f}x, '
           f'worst lateness {rig["node_worst_lateness_s"] / max(before["node_worst_lateness_s"], 1e-9):.2f}x, '
           f'CPU {rig["cpu_fraction"] / max(before["cpu_fraction"], 1e-9):.2f}x '

@@ -8,7 +8,9 @@ Raw (CDR) subscription on the SingleThreadedExecutor (what ``ros2 topic hz`` spi
 EventsExecutor (about 3x faster a message), one Python callback a message.  Prints one JSON line: ``count``, ``unique`` (distinct header stamps),
 ``first_stamp_ns``, ``last_stamp_ns`` and ``rate_hz`` = (count - 1) / (last - first arrival)
 as ``ros2 topic hz`` estimates it (mean of the inter-arrival intervals), ``missing_runs``
-{run length: how many} of the gaps in the stamps, and with ``--stamps`` the sorted stamps.
+{run length: how many} of the gaps in the stamps, ``lateness_p50_s`` / ``_p99_s`` / ``_max_s``
+(wall-clock arrival minus header stamp [s] of what it got: the sim node's stamps are wall-clock
+anchored at real time), and with ``--stamps`` the sorted stamps.
 """
 import argparse
 import json
@@ -34,10 +36,11 @@ def main(argv=None):
     a = ap.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node('shallow_subscriber')
-    stamps, arrivals = [], []
+    stamps, arrivals, walls = [], [], []
 
     def on_message(data):
         arrivals.append(time.monotonic())
+        walls.append(time.time_ns())
         stamps.append(header_stamp_ns(data))
 
     node.create_subscription(JointState, a.topic, on_message,
@@ -69,11 +72,15 @@ def main(argv=None):
             if miss > 0:
                 runs[miss] = runs.get(miss, 0) + 1
     span = arrivals[-1] - arrivals[0] if n > 1 else 0.0
+    late = sorted((w - s) * 1e-9 for w, s in zip(walls, stamps))
+    pct = (lambda f: late[min(n - 1, int(f * n))] if n else None)
     print(json.dumps({'count': n, 'unique': len(set(stamps)),
                       'first_stamp_ns': min(stamps) if n else None,
                       'last_stamp_ns': max(stamps) if n else None,
                       'rate_hz': (n - 1) / span if span > 0 else 0.0,
                       'missing_runs': dict(sorted(runs.items())),
+                      'lateness_p50_s': pct(0.5), 'lateness_p99_s': pct(0.99),
+                      'lateness_max_s': late[-1] if n else None,
                       'stamps_ns': sorted(set(stamps)) if a.stamps else None}), flush=True)
     return 0
 
