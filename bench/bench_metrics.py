@@ -20,7 +20,8 @@ Run as a script (not collected by pytest):  python bench/bench_metrics.py [--qui
    by os.wait4), and the same command in one image (main() called with its arguments: the
    overlay drawn in the scoring interpreter) for the difference, beside the
    baseline ``python -c "import numpy"`` in the same run, with the load average before and
-   after. Budget (issue 11): 1.5 s and 100 MB.
+   after. The compare runs use the installed package (byte-compiled by pip; `make bench`
+   installs first), not the source tree. Budget (issue 11): 1.5 s and 100 MB.
 --quick: one repetition (R = 2), no 100k, baselines at 1k (what CI runs so the script cannot
 rot). Figures depend on the load of the machine: compare the ratios.
 """
@@ -168,12 +169,12 @@ with open(sys.argv[1], 'w') as fh:
 """
 
 
-def whole_process(cmd, env=None):
+def whole_process(cmd, env=None, cwd=None):
     """Wall time [s], CPU time user + sys [s] and peak RSS [MiB] of one child process alone
     (os.wait4 in a small forking probe, see _PROBE)."""
     with tempfile.NamedTemporaryFile('r', suffix='.txt') as res:
         out = subprocess.run([sys.executable, '-S', '-c', _PROBE, res.name] + list(cmd),
-                             capture_output=True, text=True, env=env)
+                             capture_output=True, text=True, env=env, cwd=cwd)
         fields = res.read().split()
     if out.returncode != 0 or len(fields) != 4 or fields[0] != '0':
         raise SystemExit(f'{cmd[0]} failed ({fields[:1] or out.returncode}): '
@@ -265,12 +266,16 @@ def main(argv=None):
             csv = os.path.join(tmp, 'rig.csv')
             write_csv(csv, 10000)
             args = ['compare', csv, '--config', 'steel_342rpm', '--report']
+            # the installed package, as a user runs the command: its modules byte-compiled at
+            # installation (the source tree is not when PYTHONDONTWRITEBYTECODE is set, as it
+            # is here: +0.1-0.3 s a run); `make bench` installs first
+            user_env = {k: v for k, v in env.items() if k != 'PYTHONPATH'}
             two_images, one_image = [], []       # alternating runs: the same machine state
             for _ in range(runs):
                 two_images.append(whole_process([sys.executable, str(cli)] + args
-                                                + [os.path.join(tmp, 'r')], env))
+                                                + [os.path.join(tmp, 'r')], user_env, tmp))
                 one_image.append(whole_process([sys.executable, '-c', one] + args
-                                               + [os.path.join(tmp, 'r1')], env))
+                                               + [os.path.join(tmp, 'r1')], user_env, tmp))
         (sec, cpu, rss), walls = medians(two_images), [g[0] for g in two_images]
         sec1, cpu1, rss1 = medians(one_image)
         print(f'fourbar-rig compare of a 10,000-sample CSV: {sec:.2f} s wall '
