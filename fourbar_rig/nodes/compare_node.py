@@ -31,8 +31,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-import rclpy.exceptions
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
@@ -44,6 +42,7 @@ from fourbar_rig.comparison.plots import overlay_figure
 from fourbar_rig.comparison.report import build_report, summary_lines, write_report
 from fourbar_rig.errors import ConfigError, FourbarError
 from fourbar_rig.nodes.entry import node_startup, run_node
+from fourbar_rig.nodes.node_parameters import declare_from, refuse_fixed
 from fourbar_rig.nodes.recorder_node import message_class
 
 __all__ = ['CompareNode', 'main']
@@ -114,20 +113,7 @@ class CompareNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
     def _read_parameters(self):
-        builtin = set(self._parameters)
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        values = {}
-        for name, default in COMPARE_DEFAULTS.items():
-            try:
-                values[name] = self.declare_parameter(name, default, dyn).value
-            except (rclpy.exceptions.InvalidParameterTypeException,
-                    rclpy.exceptions.InvalidParameterValueException) as exc:
-                raise ConfigError(f'parameter {name}: {exc}') from None
-        unknown = sorted(set(self._parameter_overrides) - set(COMPARE_DEFAULTS) - builtin)
-        if unknown:
-            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
-                              f'known: {sorted(COMPARE_DEFAULTS)}')
-        return values
+        return declare_from(self, COMPARE_DEFAULTS)
 
     @staticmethod
     def _type(type_name):
@@ -137,11 +123,7 @@ class CompareNode(Node):
         return cls
 
     def _refuse_change(self, params):
-        names = [q.name for q in params if q.name in COMPARE_DEFAULTS]
-        if names:
-            return SetParametersResult(successful=False,
-                                       reason=f'{names} are fixed for a comparison; restart it')
-        return SetParametersResult(successful=True)
+        return refuse_fixed(params, COMPARE_DEFAULTS, 'are fixed for a comparison; restart it')
 
     # -- callbacks -------------------------------------------------------------------------
     def _now_s(self):

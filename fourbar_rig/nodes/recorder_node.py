@@ -41,21 +41,19 @@ from collections.abc import Mapping
 from typing import Any
 
 import rclpy
-import rclpy.exceptions
 import rclpy.logging
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 try:                                         # Jazzy and later; Humble has none
     from rclpy.experimental import EventsExecutor
 except ImportError:                          # pragma: no cover - Humble
     EventsExecutor = None  # type: ignore[assignment]
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from rclpy.task import Future
 
-from fourbar_rig.errors import ConfigError, FourbarError
+from fourbar_rig.errors import FourbarError
 from fourbar_rig.nodes.entry import node_startup, run_node
+from fourbar_rig.nodes.node_parameters import declare_from, refuse_fixed
 from fourbar_rig.nodes.raw_take import RawSubscriptions, TakeExecutor
 from fourbar_rig.bag.recording import RECORDER_DEFAULTS, Recording, adapt_qos_request
 
@@ -113,34 +111,10 @@ class RecorderNode(Node):
         self._discover()
 
     def _read_parameters(self):
-        builtin = set(self._parameters)
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        values = {}
-        for name, default in RECORDER_DEFAULTS.items():
-            try:
-                if isinstance(default, list):
-                    self.declare_parameter(name, Parameter.Type.STRING_ARRAY)
-                    try:
-                        values[name] = list(self.get_parameter(name).value)
-                    except rclpy.exceptions.ParameterUninitializedException:
-                        values[name] = list(default)
-                else:
-                    values[name] = self.declare_parameter(name, default, dyn).value
-            except (rclpy.exceptions.InvalidParameterTypeException,
-                    rclpy.exceptions.InvalidParameterValueException) as exc:
-                raise ConfigError(f'parameter {name}: {exc}') from None
-        unknown = sorted(set(self._parameter_overrides) - set(RECORDER_DEFAULTS) - builtin)
-        if unknown:
-            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
-                               f'known: {sorted(RECORDER_DEFAULTS)}')
-        return values
+        return declare_from(self, RECORDER_DEFAULTS)
 
     def _refuse_change(self, params):
-        names = [p.name for p in params if p.name in RECORDER_DEFAULTS]
-        if names:
-            return SetParametersResult(successful=False,
-                                       reason=f'{names} are fixed for a recording; restart it')
-        return SetParametersResult(successful=True)
+        return refuse_fixed(params, RECORDER_DEFAULTS, 'are fixed for a recording; restart it')
 
     # -- discovery ------------------------------------------------------------------------
     def _discover(self):

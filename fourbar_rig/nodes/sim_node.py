@@ -54,7 +54,7 @@ import time
 from typing import Any
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
@@ -67,6 +67,7 @@ from fourbar_rig.errors import ConfigError, FourbarError
 from fourbar_rig.live.from_parameters import live_settings_of, open_live_view, score_names
 from fourbar_rig.live.settings import layout_path
 from fourbar_rig.nodes.entry import node_startup, run_node
+from fourbar_rig.nodes.node_parameters import declare_from, refuse_fixed
 from fourbar_rig.nodes.sim_topics import (GAUGE_NAMES, IDEAL_NAMES, MEASURED_NAMES, qos,
                                           joint_state_template, stamp, with_row)
 from fourbar_rig.parameters import as_parameters
@@ -101,17 +102,8 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ setup
     def _read_parameters(self):
-        builtin = set(self._parameters)
-        values = {}
-        for name, default in SIM_DEFAULTS.items():
-            desc = ParameterDescriptor(dynamic_typing=True, description=(
-                f'[{SIM_UNITS[name]}] ' if SIM_UNITS[name] else '') + f'default {default!r}')
-            values[name] = self.declare_parameter(name, default, desc).value
-        overrides = getattr(self, '_parameter_overrides', {})
-        unknown = sorted(set(overrides) - set(SIM_DEFAULTS) - builtin)
-        if unknown:
-            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; known: '
-                              f'{sorted(SIM_DEFAULTS)}')
+        values = declare_from(self, SIM_DEFAULTS, lambda name, default: (
+            f'[{SIM_UNITS[name]}] ' if SIM_UNITS[name] else '') + f'default {default!r}')
         if self.get_parameter('use_sim_time').value:
             raise ConfigError(USE_SIM_TIME_REFUSED)
         return validate_sim_params(values)
@@ -183,11 +175,10 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
-        fixed = [q.name for q in params
-                 if q.name in SIM_DEFAULTS and q.name not in RUNTIME_PARAMETERS]
-        if fixed:
-            return SetParametersResult(successful=False, reason=f'{fixed} are fixed while the '
-                                       'node runs; restart it to change them')
+        refused = refuse_fixed(params, set(SIM_DEFAULTS) - set(RUNTIME_PARAMETERS),
+                               'are fixed while the node runs; restart it to change them')
+        if not refused.successful:
+            return refused
         if any(q.name == 'use_sim_time' and q.value for q in params):
             # its timers would wait for a /clock nobody sends (the sim is the clock), then
             # release the backlog at once when set back
