@@ -68,8 +68,7 @@ from fourbar_rig.live.from_parameters import live_settings_of, open_live_view, s
 from fourbar_rig.live.settings import layout_path
 from fourbar_rig.nodes.entry import node_startup, run_node
 from fourbar_rig.nodes.node_parameters import declare_from, refuse_fixed
-from fourbar_rig.nodes.sim_topics import (GAUGE_NAMES, IDEAL_NAMES, MEASURED_NAMES, qos,
-                                          joint_state_template, stamp, with_row)
+from fourbar_rig.nodes.sim_topics import checked_serializer, qos
 from fourbar_rig.parameters import as_parameters
 from fourbar_rig.realtime.dds_profile import profile_environment
 from fourbar_rig.realtime.limits import speed_limits
@@ -80,7 +79,7 @@ from fourbar_rig.realtime.sim_parameters import (RUNTIME_PARAMETERS, SIM_DEFAULT
                                     joint_state_decimation, run_record, topic_names,
                                     validate_rpm, validate_sim_params)
 
-__all__ = ['SimNode', 'main', 'GAUGE_NAMES', 'IDEAL_NAMES', 'MEASURED_NAMES']
+__all__ = ['SimNode', 'main']
 
 _NS = 1_000_000_000
 USE_SIM_TIME_REFUSED = ('use_sim_time = true: the sim node makes the rig\'s time itself '
@@ -141,11 +140,7 @@ class SimNode(Node):
                                                qos(depth))
         if p.publish_clock:
             self._pub['clock'] = pub(Clock, self.topics['clock'], qos(10))
-        self._msg = {name: JointState(name=names) for name, names in (
-            ('gauges', GAUGE_NAMES), ('ideal', IDEAL_NAMES), ('gauges_measured', MEASURED_NAMES),
-            ('joint_states', ['crank', 'coupler', 'rocker']))}
-        self._templates = {name: joint_state_template(m.name) for name, m in self._msg.items()
-                           if name != 'joint_states'}
+        self._ser = checked_serializer(self.decimation, self._pub)
         self._wall0, self._waiting = None, False
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
                        'longest_tick_s': 0.0, 'publish_errors': 0}
@@ -201,6 +196,7 @@ class SimNode(Node):
         margin = self.params.block_period_s if self._paced else 0.0
         self._wall0 = time.monotonic() + margin
         self.stream.start_time_ns = self.get_clock().now().nanoseconds + round(margin * 1e9)
+        self._ser.start_time_ns = self.stream.start_time_ns        # the triggers' time_ref
         fs = self.params.sample_rate_hz
         extra = {'rpm_effective': self.stream.rpm_setpoint,
                  'start_time_ns': self.stream.start_time_ns,
@@ -293,38 +289,20 @@ class SimNode(Node):
             with self._send_lock:            # the pacer thread and the executor both send
                 self._stats['publish_errors'] += failed
 
-    def _publish_joint_states(self, block):
-        m, publish = self._msg['joint_states'], self._pub['joint_states'].publish
-        sel = np.flatnonzero(block.k % self.decimation == 0)
-        pos = np.column_stack([block.crank_angle, block.coupler_angle, block.rocker_angle])[sel]
-        vel = np.column_stack([block.crank_speed, block.coupler_speed, block.rocker_speed])[sel]
-        for ns, p_, v_, tq in zip(block.stamp_ns[sel].tolist(), pos.tolist(), vel.tolist(),
-                                  block.crank_torque[sel].tolist()):
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, _NS)
-            m.position, m.velocity, m.effort = p_, v_, [tq, 0.0, 0.0]
-            self._send('joint_states', publish, (m,))
+    def _raw(self, name):
+        """The raw (serialised) publish of topic ``name`` and the handle to hold around it."""
+        handle = self._pub[name].handle
+        return getattr(handle, 'publish_raw', self._pub[name].publish), handle
+
+    def _send_serialised(self, name, items):
+        send, handle = self._raw(name)
+        with handle:
+            self._send(name, send, items)
 
     def _publish(self, block, final=False):
-        pub, msg = self._pub, self._msg
-        g = block.gauges
-        rows = {'gauges': np.column_stack([g[link]['strain'] for link in LINKS])}
-        if 'ideal' in pub:
-            rows['ideal'] = np.column_stack([g[link][q] for q in ('strain', 'w', 'w_rel')
-                                             for link in LINKS])
-        if 'gauges_measured' in pub:
-            rows['gauges_measured'] = np.hstack([block.measured_volts, block.measured_strain])
-        payloads = []                           # (topic, send, handle or None, items)
-        for name, values in rows.items() if len(block) else ():
-            tpl = self._templates[name]
-            if tpl is not None:                 # the same bytes, serialised for the block
-                handle = pub[name].handle
-                payloads.append((name, getattr(handle, 'publish_raw', pub[name].publish),
-                                 handle, tpl.batch(block.stamp_ns, values)))
-            else:                               # fallback: message objects
-                m = msg[name]
-                payloads.append((name, pub[name].publish, None,
-                                 [with_row(JointState(name=m.name), divmod(ns, _NS), row)
-                                  for ns, row in zip(block.stamp_ns.tolist(), values.tolist())]))
+        pub, ser = self._pub, self._ser
+        payloads = [(name,) + self._raw(name) + (items,)           # (topic, send, handle, items)
+                    for name, items in (ser.per_sample(block) if len(block) else {}).items()]
         group = self.params.publish_group if self._paced else 0
         for sl in group_slices(len(block), group):
             self._emit(float(block.t[sl.start]), float(block.t[sl.stop - 1]),
@@ -336,18 +314,14 @@ class SimNode(Node):
             self.stream.fill_torque(self._joint_blocks)
             for b in self._joint_blocks:
                 if len(b):
+                    items = [data for _, data in ser.joint_states(b)]
                     self._emit(float(b.t[0]), float(b.t[-1]),
-                               lambda b=b: self._publish_joint_states(b), count_lateness=False)
+                               lambda items=items: self._send_serialised('joint_states', items),
+                               count_lateness=False)
             self._joint_blocks = []
-        for t, ns, ideal_t in zip(block.trigger_t.tolist(), block.trigger_stamp_ns.tolist(),
-                                  block.trigger_ideal_t.tolist()):
-            tr = TimeReference(source='crank_zero_index')
-            tr.header.frame_id = 'crank'
-            stamp(tr.header, ns)
-            ideal_ns = self.stream.start_time_ns + int(round(ideal_t * _NS))
-            tr.time_ref.sec, tr.time_ref.nanosec = divmod(ideal_ns, _NS)
-            self._emit(t, t, lambda tr=tr: self._send('trigger', pub['trigger'].publish,
-                                                          (tr,)), count_lateness=False)
+        for t, (_, data) in zip(block.trigger_t.tolist(), ser.triggers(block)):
+            self._emit(t, t, lambda data=data: self._send_serialised('trigger', [data]),
+                       count_lateness=False)
         if 'clock' in pub:
             c = Clock()
             end = self.stream.time_s
@@ -359,13 +333,9 @@ class SimNode(Node):
     def _send_group(self, payloads, sl):
         """Publish samples ``sl`` of every per-sample topic (one group)."""
         for name, send, handle, items in payloads:
-            if handle is None:
-                self._send(name, send, items[sl])
-                continue
             with handle:
                 self._send(name, send, items[sl])
 
-    # ------------------------------------------------------------------ reporting
     def status(self) -> dict[str, Any]:
         """The numbers of the status topic (dict)."""
         s, iv = self._stats, self._interval
