@@ -158,8 +158,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def _exec_overlay(jpath: str, ppath: str, status: int) -> None:
     """Replace this process' image with ``python -m fourbar_rig.cli.compare_overlay`` on the
-    same package (its directory first on PYTHONPATH); returns only if that cannot start."""
+    same package (its directory first on PYTHONPATH); returns if that cannot start, and under a
+    tracer or profiler (coverage, cProfile, a debugger), whose results the exec would lose."""
     if not sys.executable or not os.access(sys.executable, os.X_OK):
+        return
+    if sys.gettrace() is not None or sys.getprofile() is not None:
         return
     import fourbar_rig
     root = os.path.dirname(os.path.dirname(os.path.abspath(fourbar_rig.__file__)))

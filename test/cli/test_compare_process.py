@@ -99,3 +99,17 @@ def test_the_overlay_image_refuses_anything_but_its_three_arguments(tmp_path):
     (tmp_path / 'bad.json').write_text('{"measured": ')
     assert main([str(tmp_path / 'bad.json'), str(tmp_path / 'o.png'), '0']) == 2
     assert not (tmp_path / 'o.png').exists()
+
+
+def test_under_a_profiler_the_command_stays_in_one_image(rig_csv, tmp_path):
+    """cProfile (as coverage or a debugger) would lose its results to the exec: one image."""
+    env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1', MPLBACKEND='Agg',
+               PYTHONPATH=REPO)
+    r = subprocess.run([sys.executable, '-m', 'cProfile', '-o', str(tmp_path / 'p.out'), '-m',
+                        'fourbar_rig.cli.main', 'compare', str(rig_csv), '--config',
+                        'steel_342rpm', '--report', str(tmp_path / 'rep')],
+                       capture_output=True, text=True, timeout=180, env=env, cwd='/')
+    assert r.returncode == 0, r.stderr[-3000:]
+    (only,) = images(r.stderr)
+    assert {'scipy', 'matplotlib'} <= only
+    assert (tmp_path / 'p.out').stat().st_size > 0 and (tmp_path / 'rep' / 'overlay.png').exists()
