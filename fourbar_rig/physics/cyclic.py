@@ -33,7 +33,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 from fourbar_rig.errors import SolverError
-from fourbar_rig.physics.band_rows import BandLayout, BandRows
+from fourbar_rig.physics.band_rows import BandLayout, band_terms
 from fourbar_rig.physics.cyclic_preconditioner import averaged_preconditioner, transfer
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 from fourbar_rig.physics.newmark import axial_forces_for
@@ -69,16 +69,17 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     h = period / N
     t = np.arange(N) * h
     st = md.rigid(*crank(t))
-    F = axial_forces_for(md, st, axial_force)
+    B = md.pin_element_maps(st)                  # shared by the loads, F and the matrices
+    f = md.scatter(md.element_loads(st, B[0]))
+    F = md.quasistatic_axial_forces(st, B[0], f) if axial_force == 'quasistatic' else \
+        axial_forces_for(md, st, axial_force)
     vl = md.visco
-    tr = md.terms(st, F, k_scale=vl.k_scales() if vl.active else None)
-    f = md.scatter(tr.f)
     n, S = md.n, md.pin_block()
     tf = transfer(sc, N, h)
     lay = BandLayout(md, N)
-    Mr, Cr, Kr = BandRows(lay, tr.M, dia=False), BandRows(lay, tr.C), BandRows(lay, tr.K)
+    Mr, Cr, Kr = band_terms(md, lay, st, F, B, vl.k_scales() if vl.active else None)
     Mbar = Mr.mean_csr()
-    dM = Mr.block(S, S) - Mbar[S][:, S].toarray()                   # (N, |S|, |S|)
+    dM = Mr.block(S, S) - Mr.mean()[np.ix_(S, S)]                       # (N, |S|, |S|)
     rfft, irfft = np.fft.rfft, np.fft.irfft
     if vl.active:
         decay, gain = vl.factors(np.array([h]))
@@ -86,7 +87,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         Wb = (gain[0] / vl.E0[:, None])[:, :, None, None] * VTk[:, None]    # (n_ve, nb, 3, 6)
         Th = ((tf.z[:, None, None] - 1) / (tf.z[:, None, None] - decay[0]))[..., None]
         pin_ve = vl.elements[np.isin(vl.elements, md.pin_el)]           # viscoelastic pins
-        B_ve = tr.Bpin[:, np.searchsorted(md.pin_el, pin_ve)]           # their pin maps
+        B_ve = B[0][:, np.searchsorted(md.pin_el, pin_ve)]              # their pin maps
     plain = bool(np.all(tf.Tu == 1.0))       # u is the unknown itself (no Newmark Nyquist)
     Tuva = np.stack([tf.Tu, tf.Tv, tf.Ta], axis=1)[:, :, None]
     WTa = (tf.Wr * tf.Ta)[:, None]
@@ -100,7 +101,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
 
     def history(u: np.ndarray) -> np.ndarray:
         """Viscoelastic internal variables (N, n_h) of the displacements u (N, n)."""
-        s = md.local_displacements(u, tr.Bpin)[:, vl.elements]           # (N, n_ve, 6)
+        s = md.local_displacements(u, B[0])[:, vl.elements]              # (N, n_ve, 6)
         w = np.einsum('ebij,tej->tebi', Wb, s)
         return irfft(Th * rfft(w, axis=0), N, axis=0).reshape(N, -1)
 
@@ -125,7 +126,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         P[:, S] += tf.Wr[:, None] * rfft(np.einsum('tij,tj->ti', dM, aS), axis=0)
         return (irfft(P, N, axis=0) + q).ravel()
 
-    precondition = averaged_preconditioner(md, tr, Mr, Cr, Kr, tf, N, h)
+    precondition = averaged_preconditioner(md, B[0], Mr, Cr, Kr, tf, N, h)
     w, count = gmres(lambda x: residual(precondition(x)), f.ravel(), tol, max_iterations)
     y = precondition(w)
     r = np.max(np.abs(residual(y) - f.ravel())) / np.max(np.abs(f))

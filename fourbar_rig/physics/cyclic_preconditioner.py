@@ -26,7 +26,7 @@ coordinates, the geometric stiffness F(t) kG, the frame terms) GMRES corrects.
 __all__ = ['Transfer', 'averaged_preconditioner', 'transfer']
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 from scipy.linalg import eigh
@@ -76,11 +76,26 @@ def _upper_solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
     return X
 
 
-def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: BandRows,
-                            Kr: BandRows, tf: Transfer, N: int, h: float
+def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, win: np.ndarray,
+              near: np.ndarray) -> np.ndarray:
+    """The time average of T^ A(t) T (T the identity off S), dense (n, n): on the rows S (their
+    columns reach ``win``) and the columns S of the rows ``near`` it differs from A's mean."""
+    out = rows.mean()
+    inS = np.searchsorted(win, S)                  # S's place among the columns rows S reach
+    AS = rows.block(S, win)                                           # (N, |S|, |win|)
+    AS[:, :, inS] = AS[:, :, inS] @ T
+    TtAS = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, len(win))
+    out[np.ix_(S, win)] = TtAS / T.shape[0]                           # mean of T^ AS
+    out[np.ix_(near, S)] = np.mean(rows.block(near, S) @ T, axis=0)
+    return out
+
+
+def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
+                            Cr: BandRows, Kr: BandRows, tf: Transfer, N: int, h: float
                             ) -> Callable[[np.ndarray], np.ndarray]:
     """r (N n,) -> y ~ A^-1 r (N, n) for the cyclic operator A of the model's matrices over one
-    revolution (Mr, Cr, Kr; tr: their Terms), as in the module docstring."""
+    revolution (Mr, Cr, Kr; Bpin (N, 2, 6, 6): the pin elements' maps), as in the module
+    docstring."""
     n, S = md.n, md.pin_block()[::-1]          # rocker side first: module docstring
     KSS = Kr.block(S, S)
     KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
@@ -89,18 +104,7 @@ def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: Band
     R = np.setdiff1d(np.arange(n), S)
     near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
     win = np.arange(max(S.min() - HALF_BAND, 0), min(S.max() + HALF_BAND + 1, n))
-    inS = np.searchsorted(win, S)                  # S's place among the columns rows S reach
-
-    def averaged(rows: BandRows) -> np.ndarray:
-        """The time average of T^ A(t) T (T the identity off S), dense (n, n)."""
-        out = rows.mean_csr().toarray()
-        AS = rows.block(S, win)                                       # (N, |S|, |win|)
-        AS[:, :, inS] = AS[:, :, inS] @ T
-        TtAS = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, len(win))
-        out[np.ix_(S, win)] = TtAS / N                                  # mean of T^ AS
-        out[np.ix_(near, S)] = np.mean(rows.block(near, S) @ T, axis=0)
-        return out
-    Mb, Cb, Kb = averaged(Mr), averaged(Cr), averaged(Kr)
+    Mb, Cb, Kb = (_averaged(rows, T, S, win, near) for rows in (Mr, Cr, Kr))
     sym = lambda A: 0.5 * (A + A.T)
     lam, Phi = eigh(sym(Kb), sym(Mb))
     c = np.sum(Phi * (sym(Cb) @ Phi), axis=0)
@@ -109,8 +113,12 @@ def averaged_preconditioner(md: FlexibleFourBar, tr: Any, Mr: BandRows, Cr: Band
     vl = md.visco
     if vl.active:
         decay, gain = vl.factors(np.array([h]))
-        Bv = tr.Bp[:, vl.elements]
-        ke = np.mean(np.swapaxes(Bv, -1, -2) @ md.k[vl.elements] @ Bv, axis=0)  # (n_ve, 6, 6)
+        ke = md.k[vl.elements].copy()                                      # (n_ve, 6, 6)
+        for j, e in enumerate(md.pin_el):          # a viscoelastic pin element: B^T k B
+            at = np.flatnonzero(vl.elements == e)
+            if at.size:
+                Bj = Bpin[:, j]
+                ke[at[0]] = np.mean(np.swapaxes(Bj, -1, -2) @ md.k[e] @ Bj, axis=0)
         Pg = np.concatenate([Phi, np.zeros((1, n))])[md.dof[vl.elements]]  # (n_ve, 6, n)
         de = np.einsum('eai,eab,ebi->ei', Pg, ke, Pg)
         kappa = (gain[0] / vl.E0[:, None]) * (z[:, None, None] - 1) / (z[:, None, None] - decay[0])

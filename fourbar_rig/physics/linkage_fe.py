@@ -22,7 +22,8 @@ At B the local translations are R^T U, whose time derivatives bring the rotation
 link frames into the pin element (B', B'': link_frames.py).  Damping C = a m + b k per element.
 """
 
-__all__ = ['FlexibleFourBar', 'Terms', 'frame_matrices']
+__all__ = ['FlexibleFourBar', 'Terms', 'frame_basis', 'frame_coefficients', 'frame_matrices',
+           'pin_transform']
 
 from dataclasses import dataclass
 from functools import cached_property
@@ -64,6 +65,27 @@ class Terms:
         return Bp
 
 
+def frame_coefficients(w: ArrayLike, a: ArrayLike, F: ArrayLike) -> np.ndarray:
+    """(..., 5): the coefficients (F, a, -w^2, w, 2 w) of `frame_basis`' matrices for a frame
+    turning at w [rad/s], a [rad/s^2], axial force F [N] (arrays broadcast together)."""
+    w = np.asarray(w, float)
+    return np.stack(np.broadcast_arrays(np.asarray(F, float), np.asarray(a, float), -w * w, w,
+                                        2.0 * w), -1)
+
+
+def frame_basis(kg1: np.ndarray, G: np.ndarray, N: np.ndarray, cD: np.ndarray) -> np.ndarray:
+    """(n_e, 5, 2, 36): for each coefficient of `frame_coefficients` its matrix's entries in
+    K (index 0) and in C (1), so that (the module docstring's equation of motion)
+
+        K - k = F kG + a G - w^2 N + w c D,   C - c = 2 w G."""
+    ne = max(x.shape[0] if x.ndim == 3 else 1 for x in (kg1, G, N, cD))
+    out = np.zeros((ne, 5, 2, 36))
+    for i, x in enumerate((kg1, G, N, cD)):
+        out[:, i, 0] = np.broadcast_to(x, (ne, 6, 6)).reshape(ne, 36)
+    out[:, 4, 1] = np.broadcast_to(G, (ne, 6, 6)).reshape(ne, 36)
+    return out
+
+
 def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
                    N: np.ndarray, cD: np.ndarray, w: np.ndarray, a: np.ndarray,
                    F: np.ndarray) -> tuple:
@@ -74,7 +96,8 @@ def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
     (the equation of motion in the module docstring); F [N] the axial force (tension
     positive), kg1 the geometric stiffness per newton.  Arguments broadcast: element
     matrices (..., 6, 6), w, a, F of shape (..., 1, 1).  Shared by the linkage and
-    fourbar_rig.physics.rotating_beam (the spin-up benchmark), so both run the same terms.
+    fourbar_rig.physics.rotating_beam (the spin-up benchmark), so both run the same terms;
+    the terms are `frame_coefficients` times `frame_basis`' matrices, in that order.
     """
     args = (c, k, kg1, G, N, cD, w, a, F)
     shape = np.broadcast_shapes(*(np.shape(x) for x in args))
@@ -85,15 +108,28 @@ def frame_matrices(c: np.ndarray, k: np.ndarray, kg1: np.ndarray, G: np.ndarray,
         c_, k_, kg_, G_, N_, cD_, w_, a_, F_ = (
             x[s:s + block] if np.ndim(x) == len(shape) and np.shape(x)[0] == T > 1 else x
             for x in args)
+        cF, ca, cw2, cw, c2w = np.moveaxis(frame_coefficients(w_, a_, F_), -1, 0)
         Kb, Cb = K[s:s + block], C[s:s + block]
-        np.multiply(F_, kg_, out=Kb)
+        np.multiply(cF, kg_, out=Kb)
         Kb += k_
-        Kb += a_ * G_
-        Kb -= (w_ * w_) * N_
-        Kb += w_ * cD_
-        np.multiply(2.0 * w_, G_, out=Cb)
+        Kb += ca * G_
+        Kb += cw2 * N_
+        Kb += cw * cD_
+        np.multiply(c2w, G_, out=Cb)
         Cb += c_
     return C, K
+
+
+def pin_transform(B: tuple[np.ndarray, np.ndarray, np.ndarray], m: np.ndarray, C: np.ndarray,
+                  K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M, C, K of pin elements in gathered coordinates, (T, p, 6, 6), from their local m
+    (p, 6, 6), C, K (T, p, 6, 6) and pin maps B = (B, B', B'') (pin_element_maps): the
+    local DOFs are B q, so the element's m (B q)'' + C (B q)' + K B q, premultiplied by B^T,
+    gives  B^T m B,  B^T (2 m B' + C B),  B^T (m B'' + C B' + K B)."""
+    Bp, Bd, Bdd = B
+    BT = np.swapaxes(Bp, -1, -2)
+    return (BT @ m @ Bp, BT @ (2.0 * m @ Bd + C @ Bp),
+            BT @ (m @ Bdd + C @ Bd + K @ Bp))
 
 
 class FlexibleFourBar(ElementAssembly, LinkFrames):
@@ -202,18 +238,17 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         Cl, Kl = frame_matrices(self.c[idx], k, self.kg1[idx], G, self.N[idx], self.cD[idx],
                                 w4, a4, F[..., None, None])
         p = np.flatnonzero(np.isin(idx, self.pin_el))       # pin elements among idx
-        B, Bd, Bdd = (x[:, np.searchsorted(self.pin_el, idx[p])]
-                      for x in self.pin_element_maps(st))
-        fl = self._loads(st, idx, B, p)
+        B = tuple(x[:, np.searchsorted(self.pin_el, idx[p])] for x in self.pin_element_maps(st))
+        fl = self._loads(st, idx, B[0], p)
         M = np.broadcast_to(m, Cl.shape).copy()
         if len(p):
-            BT = np.swapaxes(B, -1, -2)
-            mp = m[p]
-            M[:, p] = BT @ mp @ B
-            Cp = BT @ (2.0 * mp @ Bd + Cl[:, p] @ B)
-            Kp = BT @ (mp @ Bdd + Cl[:, p] @ Bd + Kl[:, p] @ B)
-            Cl[:, p], Kl[:, p] = Cp, Kp
-        return Terms(M, Cl, Kl, fl, B, p, st)
+            M[:, p], Cl[:, p], Kl[:, p] = pin_transform(B, m[p], Cl[:, p], Kl[:, p])
+        return Terms(M, Cl, Kl, fl, B[0], p, st)
+
+    def element_loads(self, st: LinkageState, Bpin: np.ndarray) -> np.ndarray:
+        """Loads -m a_r (+ m g) of every element, (T, n_el, 6), in gathered coordinates (Bpin:
+        the pin elements' maps, pin_element_maps)."""
+        return self._loads(st, np.arange(self.n_el), Bpin, self.pin_el)
 
     def _loads(self, st: LinkageState, idx: np.ndarray, Bpin: np.ndarray,
                p: np.ndarray) -> np.ndarray:
@@ -245,11 +280,16 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         """Material stiffness in gathered reduced coordinates, (T, n_el, 6, 6)."""
         return np.swapaxes(Bp, -1, -2) @ self.k @ Bp
 
-    def quasistatic_axial_forces(self, st: LinkageState) -> np.ndarray:
+    def quasistatic_axial_forces(self, st: LinkageState, Bpin: np.ndarray | None = None,
+                                 f: np.ndarray | None = None) -> np.ndarray:
         """Axial forces [N], (T, n_el), of the static elastic response to the rigid-body
-        inertia (and gravity) loads: K0 u = f, the linear model's geometric-stiffness force."""
-        Bpin = self.pin_element_maps(st)[0]
-        f = self.scatter(self._loads(st, np.arange(self.n_el), Bpin, self.pin_el))
+        inertia (and gravity) loads: K0 u = f, the linear model's geometric-stiffness force.
+        Bpin (pin_element_maps) and f (T, n) (the assembled element_loads), if the caller
+        has them already."""
+        if Bpin is None:
+            Bpin = self.pin_element_maps(st)[0]
+        if f is None:
+            f = self.scatter(self.element_loads(st, Bpin))
         if self._static is None:       # depends on the element stiffnesses k only
             self._static = StaticCondensation(self)
         u = self._static.solve(Bpin, f)
