@@ -151,13 +151,16 @@ def first_order_torque(model: FlexibleFourBar, st: LinkageState,
 
 
 def first_order_torque_rows(model: FlexibleFourBar, st: LinkageState,
-                            crank_inertia: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                            crank_inertia: float = 0.0,
+                            B: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                            ) -> tuple[np.ndarray, np.ndarray]:
     """first_order_torque element by element: rows (3, T, n_el, 6) on the gathered u, v, a
     (model.gather) and h (T,), so tau = sum over elements of rows . (u_e, v_e, a_e) + h --
-    for a history of states, without the assembled (T, 3n) H."""
+    for a history of states, without the assembled (T, 3n) H.  B: the pin elements' maps at
+    ``st`` (pin_element_maps), if the caller has them."""
     _, w, al = (x[..., None] for x in model.link_rates(st))
     w1, vr1, B1 = _unit_rate(model, st, pins_only=True)
-    Bp, Bd, Bdd = model.pin_element_maps(st)                   # (T, 2, 6, 6), pin elements
+    Bp, Bd, Bdd = B if B is not None else model.pin_element_maps(st)   # (T, 2, 6, 6)
     ar = model.rigid_nodal_accelerations(st)
     gravity = any(model.cfg.model.gravity)
     # M_e x_e for every element as one BLAS product per element over the instants
@@ -175,7 +178,7 @@ def first_order_torque_rows(model: FlexibleFourBar, st: LinkageState,
     # on (u, v, a): B^T of each; the pin maps are the identity (Bd = Bdd = 0) off the pin
     rows = np.stack([c_q, c_v, c_a])
     p = model.pin_el
-    T_ = lambda B, c: np.einsum('teji,tej->tei', B, c[:, p])              # B^T c at the pin
+    T_ = lambda B, c: (np.swapaxes(B, -1, -2) @ c[:, p, :, None])[..., 0]  # B^T c at the pin
     rows[0][:, p] = T_(Bp, c_q) + T_(B1, c_B) + T_(Bd, c_v) + T_(Bdd, c_a)
     rows[1][:, p] = T_(Bp, c_v) + 2.0 * T_(Bd, c_a)
     rows[2][:, p] = T_(Bp, c_a)

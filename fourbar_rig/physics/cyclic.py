@@ -33,6 +33,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 from fourbar_rig.errors import SolverError
+from fourbar_rig.physics.assembly import per_element
 from fourbar_rig.physics.band_rows import BandLayout, band_terms
 from fourbar_rig.physics.cyclic_preconditioner import averaged_preconditioner, transfer
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
@@ -84,7 +85,8 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     if vl.active:
         decay, gain = vl.factors(np.array([h]))
         VTk = np.swapaxes(vl.V, 1, 2) @ md.k[vl.elements]                  # (n_ve, 3, 6)
-        Wb = (gain[0] / vl.E0[:, None])[:, :, None, None] * VTk[:, None]    # (n_ve, nb, 3, 6)
+        Wb = ((gain[0] / vl.E0[:, None])[:, :, None, None] * VTk[:, None]).reshape(
+            vl.n_ve, -1, 6)                                               # (n_ve, nb 3, 6)
         Th = ((tf.z[:, None, None] - 1) / (tf.z[:, None, None] - decay[0]))[..., None]
         pin_ve = vl.elements[np.isin(vl.elements, md.pin_el)]           # viscoelastic pins
         B_ve = B[0][:, np.searchsorted(md.pin_el, pin_ve)]              # their pin maps
@@ -102,7 +104,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     def history(u: np.ndarray) -> np.ndarray:
         """Viscoelastic internal variables (N, n_h) of the displacements u (N, n)."""
         s = md.local_displacements(u, B[0])[:, vl.elements]              # (N, n_ve, 6)
-        w = np.einsum('ebij,tej->tebi', Wb, s)
+        w = per_element(Wb, s).reshape(N, -1, vl.n_branch, 3)           # (N, n_ve, nb, 3)
         return irfft(Th * rfft(w, axis=0), N, axis=0).reshape(N, -1)
 
     def states(y: np.ndarray) -> tuple[np.ndarray, ...]:

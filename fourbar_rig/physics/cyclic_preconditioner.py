@@ -79,14 +79,17 @@ def _upper_solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
 def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, win: np.ndarray,
               near: np.ndarray) -> np.ndarray:
     """The time average of T^ A(t) T (T the identity off S), dense (n, n): on the rows S (their
-    columns reach ``win``) and the columns S of the rows ``near`` it differs from A's mean."""
+    columns reach ``win``) and the columns S of the rows ``near`` it differs from A's mean.
+    Sums over instants as GEMMs on the (instant, DOF) axes flattened."""
+    N, s = T.shape[:2]
     out = rows.mean()
-    inS = np.searchsorted(win, S)                  # S's place among the columns rows S reach
-    AS = rows.block(S, win)                                           # (N, |S|, |win|)
-    AS[:, :, inS] = AS[:, :, inS] @ T
-    TtAS = T.transpose(2, 0, 1).reshape(len(S), -1) @ AS.reshape(-1, len(win))
-    out[np.ix_(S, win)] = TtAS / T.shape[0]                           # mean of T^ AS
-    out[np.ix_(near, S)] = np.mean(rows.block(near, S) @ T, axis=0)
+    rest = np.setdiff1d(win, S)
+    Tt = T.transpose(2, 0, 1).reshape(s, N * s)                       # [j, (t, i)]: T_t^T
+    out[np.ix_(S, S)] = Tt @ (rows.block(S, S) @ T).reshape(N * s, s) / N
+    out[np.ix_(S, rest)] = Tt @ rows.block(S, rest).reshape(N * s, -1) / N
+    An = rows.block(near, S)                                          # (N, |near|, s)
+    out[np.ix_(near, S)] = An.transpose(1, 0, 2).reshape(len(near), N * s) @ \
+        T.reshape(N * s, s) / N
     return out
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fourbar_rig.physics import beam
-from fourbar_rig.physics.assembly import ElementAssembly
+from fourbar_rig.physics.assembly import ElementAssembly, per_element
 from fourbar_rig.physics.kinematics import FourBar
 from fourbar_rig.physics.link_frames import LinkFrames
 from fourbar_rig.physics.mesh import build_link_mesh
@@ -255,9 +255,9 @@ class FlexibleFourBar(ElementAssembly, LinkFrames):
         """Element loads -m a_r (+ m g), (T, n_e, 6), of elements idx in gathered coordinates
         (Bpin (T, len(p), 6, 6): the pin maps of the pin elements idx[p], B^T on their loads)."""
         m = self.m[idx]
-        fl = -np.einsum('eij,tej->tei', m, self.rigid_nodal_accelerations(st)[:, idx])
+        fl = -per_element(m, self.rigid_nodal_accelerations(st)[:, idx])
         if any(self.cfg.model.gravity):
-            fl = fl + np.einsum('eij,tej->tei', m, self.gravity_nodal(st)[:, idx])
+            fl = fl + per_element(m, self.gravity_nodal(st)[:, idx])
         fl[:, p] = np.einsum('teji,tej->tei', Bpin, fl[:, p])
         return fl
 

@@ -85,7 +85,8 @@ def compute_outputs(model: FlexibleFourBar, st: LinkageState, U: np.ndarray, V: 
     internal variables.  No output depends on the geometric stiffness' axial forces (the
     first-order torque is inertial), so none are asked for.
     """
-    q = model.local_displacements(U, model.pin_element_maps(st)[0])
+    B = model.pin_element_maps(st)
+    q = model.local_displacements(U, B[0])
     vl = model.visco
     hist, k_scale = None, None
     if vl.active and H is not None and H.shape[1]:
@@ -96,7 +97,7 @@ def compute_outputs(model: FlexibleFourBar, st: LinkageState, U: np.ndarray, V: 
     axial = model.axial_forces(q)
     if hist is not None:
         axial = axial * k_scale + hist[..., 3]
-    rows, ht = first_order_torque_rows(model, st, crank_inertia)
+    rows, ht = first_order_torque_rows(model, st, crank_inertia, B)
     uva = np.stack([U, V, A])                                           # (3, T, n)
     uva = np.concatenate([uva, np.zeros(uva.shape[:2] + (1,))], axis=2)[:, :, model.dof]
     torque = np.einsum('ktei,ktei->t', rows, uva) + ht

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fourbar_rig.materials.laws import exponential_update_factors, trapezoidal_update_factors
+from fourbar_rig.physics.assembly import per_element
 
 if TYPE_CHECKING:      # the model owns a ViscoLayout: a type-only import, not a cycle
     from fourbar_rig.physics.linkage_fe import FlexibleFourBar
@@ -118,7 +119,7 @@ class ViscoLayout:
     def element_history(self, h: np.ndarray) -> np.ndarray:
         """(T, n_h) -> (T, n_ve, 6): internal nodal forces summed over branches."""
         eta = h.reshape(h.shape[0], self.n_ve, self.n_branch, 3).sum(axis=2)
-        return np.einsum('jab,tjb->tja', self.V, eta)
+        return per_element(self.V, eta)
 
     def history_selector(self, j: int) -> np.ndarray:
         """(6, n_h): internal variables -> summed internal nodal forces of element j (local)."""
