@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+from threadpoolctl import ThreadpoolController  # type: ignore[import-untyped]
 
 from fourbar_rig.errors import SolverError
 from fourbar_rig.physics.assembly import per_element
@@ -60,8 +60,22 @@ def cyclic_steady_state(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     (t -> (theta2, omega2, alpha2), periodic), as in the module docstring.  On one BLAS thread:
     the products are small (threads only cost here) and the result is then the same to the
     bit whatever the process's thread count (a recorded run and its offline bag compare equal)."""
-    with threadpool_limits(1):
+    with _one_blas_thread():
         return _solve(md, sc, period, N, crank, axial_force, tol, max_iterations)
+
+
+_blas: ThreadpoolController | None = None
+
+
+def _one_blas_thread() -> Any:
+    """A context limiting the BLAS libraries loaded now (numpy's and scipy's OpenBLAS: this
+    module imports both) to one thread: the controller is found once per process, since
+    threadpool_limits finds the libraries again on every call (1.45 ms a call, measured, of
+    a 0.02 ms limit)."""
+    global _blas
+    if _blas is None:
+        _blas = ThreadpoolController()
+    return _blas.limit(limits=1)
 
 
 def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,

@@ -76,14 +76,13 @@ def _upper_solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
     return X
 
 
-def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, win: np.ndarray,
+def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, rest: np.ndarray,
               near: np.ndarray) -> np.ndarray:
-    """The time average of T^ A(t) T (T the identity off S), dense (n, n): on the rows S (their
-    columns reach ``win``) and the columns S of the rows ``near`` it differs from A's mean.
-    Sums over instants as GEMMs on the (instant, DOF) axes flattened."""
+    """The time average of T^ A(t) T (T the identity off S), dense (n, n): on the rows S (and
+    their other columns ``rest``) and the columns S of the rows ``near`` it differs from A's
+    mean.  Sums over instants as GEMMs on the (instant, DOF) axes flattened."""
     N, s = T.shape[:2]
     out = rows.mean()
-    rest = np.setdiff1d(win, S)
     Tt = T.transpose(2, 0, 1).reshape(s, N * s)                       # [j, (t, i)]: T_t^T
     out[np.ix_(S, S)] = Tt @ (rows.block(S, S) @ T).reshape(N * s, s) / N
     out[np.ix_(S, rest)] = Tt @ rows.block(S, rest).reshape(N * s, -1) / N
@@ -107,7 +106,8 @@ def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
     R = np.setdiff1d(np.arange(n), S)
     near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
     win = np.arange(max(S.min() - HALF_BAND, 0), min(S.max() + HALF_BAND + 1, n))
-    Mb, Cb, Kb = (_averaged(rows, T, S, win, near) for rows in (Mr, Cr, Kr))
+    rest = np.setdiff1d(win, S)                    # the other columns rows S reach
+    Mb, Cb, Kb = (_averaged(rows, T, S, rest, near) for rows in (Mr, Cr, Kr))
     sym = lambda A: 0.5 * (A + A.T)
     lam, Phi = eigh(sym(Kb), sym(Mb))
     c = np.sum(Phi * (sym(Cb) @ Phi), axis=0)
@@ -130,7 +130,9 @@ def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
     # an averaged mode at a harmonic (undamped links, Newmark): keep its inverse bounded, as if
     # damped 1 % -- the true system's resonances lie elsewhere, GMRES corrects the difference
     floor = 0.02 * (np.abs(Wr * Ta)[:, None] + np.abs(Tu[:, None] * kz))
-    inv = 1.0 / np.where(np.abs(dg) < floor, floor * np.exp(1j * np.angle(dg)), dg)
+    mag = np.abs(dg)
+    unit = np.where(mag > 0, dg / np.where(mag > 0, mag, 1.0), 1.0)          # dg's phase
+    inv = 1.0 / np.where(mag < floor, floor * unit, dg)
 
     def solve(r: np.ndarray) -> np.ndarray:
         r = r.reshape(N, n).copy()
