@@ -13,19 +13,36 @@ of the gauge strains over their peak-to-peak, GMRES iterations, and the peak mem
 solve allocates (tracemalloc, in a separate untimed run) per step and state number, which
 stays flat if memory is linear in steps x N.  Best of --repeat; CPU time of this process (the
 steadier figure on a shared machine; wall time is printed too).  `--quick`: the thesis mesh,
-SLS and 8 elements, one run each (CI).  Run with OPENBLAS_NUM_THREADS=1 for one-core figures.
+SLS and 8 elements, one run each (CI).  `--phases`: also where a cold steady state's CPU goes,
+phase by phase (each phase's own time, the best run).  Run with OPENBLAS_NUM_THREADS=1 for
+one-core figures.
 
-Measured 2026-12-16 on the 2-core machine shared with another engineer's benchmarks (load
-0.6-1.6; CPU time, the steadier figure, moved up to 20 % between runs), cold new / today's:
-thesis 33-40 / 94 ms (11 iterations), SLS 46-50 / 168 ms (12), 8 elements 49-55 / 330 ms (12),
-16 elements 87-97 / 1400 ms (13), 32 elements 217-273 / 710 ms (15); strain diff <= 4.9e-10
-of p-p; ~480 B a step and state number at every mesh.  Before the pin-block reordering and the
-frequency-domain inertia: 57 / 79 / 116 / 243 / 860 ms cold, 13 / 13 / 16 / 24 / 42 iterations.
-DIA band products and Givens GMRES (09:05-09:12, load 0.4-3.4, alternating runs of the previous
-code and this one): GMRES CPU an iteration 0.91-1.08 / 1.42-1.67 / 6.7-7.8 ms against
-1.02-1.15 / 1.59-1.81 / 8.0-8.8 ms (thesis / 8 / 32 elements), solve with set-up 26-29 /
-37-43 / 155-178 against 27-28.7 / 39-44 / 183-196 ms; the whole cold steady state 38-40 / 48-53
-/ 197-203 against 38-40 / 49-56 / 199-217 ms, within the noise at the thesis mesh.
+Measured 2026-12-16 10:30-11:00 UTC (the 2-core machine shared with other sessions' work, load
+0.6-2.2, and slower than at 09:00: today's method took 185-210 ms on the thesis mesh against
+94 ms then), cold this code / the previous commit's cyclic solve (main at 927ae8b, its
+bench run just before, load 0.8) / today's method, ms: thesis 58-65 / 71 / 185-211 (11
+iterations), SLS 82-97 / 107 / 310-335 (12), 8 elements 77-84 / 97 / 449-471 (12), 16
+elements 135-141 / 166 / 1840-1862 (13), 32 elements 286-299 / 324 / 1309-1547 (15); strain
+diff <= 4.9e-10 of p-p (the same as before: the solutions moved by <= 4e-11 of the p-p);
+305-334 B a step and state number (437-457 before).  In runs alternating main and this code
+(a fresh process each, 12 cold steady states, min): thesis 81-88 / 58-60 ms, 8 elements
+128-137 / 88-90, 32 elements 363-369 / 304-318.  Where the thesis mesh's ~58 ms go
+(`--phases`, the quieter run): GMRES 23 (12 products of ~1.7 ms: five FFTs of the sequence,
+two DIA band products, the pin block's transform, the modal projection; Arnoldi ~2), every
+instant's matrices 5.7, preconditioner set-up 6.7, outputs 5.5, axial forces 4.6, pin maps and
+loads 3.5, the true-residual check, transfer functions and states 4.6 ('other'), model build
+1.9, kinematics 1.5, validity check 0.8.  What this code changed: the matrices straight into
+band diagonals (no (T, n_el, 6, 6) element arrays: no page faults left, ~3800 a run before at
+~4.5 us each on this VM), per-element einsums for the loads and the viscoelastic history, the
+preconditioner's averages as GEMMs, one BLAS-thread controller a process (threadpool_limits:
+1.45 ms a call).  A direct method (the revolution map's chain of step operators, then its
+fixed point) was measured for the small mesh and not taken: the step operators 131 ms and the
+chain 55 ms alone at the thesis mesh (18 n^3 flops a step, ~300 Mflop), against 58 ms for the
+whole cyclic steady state.
+Earlier (09:00, a quieter machine): thesis 33-40 / 94 ms (11 iterations), SLS 46-50 / 168 ms,
+8 elements 49-55 / 330 ms, 16 elements 87-97 / 1400 ms, 32 elements 217-273 / 710 ms (new /
+today's).  Before the pin-block reordering and the frequency-domain inertia: 57 / 79 / 116 /
+243 / 860 ms cold, 13 / 13 / 16 / 24 / 42 iterations.
 """
 import argparse
 import copy
@@ -132,10 +149,71 @@ def measure(cfg, elements, repeat):
                 per=peak / (N * m), fits=sim_old._fits(rpm))
 
 
+PHASES = [('model build', 'simulation', 'Simulation.__init__'),
+          ('validity check', 'simulation', 'Simulation.check_validity'),
+          ('kinematics', 'linkage_fe', 'FlexibleFourBar.rigid'),
+          ('pin maps, loads', 'linkage_fe', 'FlexibleFourBar.pin_element_maps'),
+          ('pin maps, loads', 'linkage_fe', 'FlexibleFourBar.element_loads'),
+          ('axial forces', 'linkage_fe', 'FlexibleFourBar.quasistatic_axial_forces'),
+          ('instant matrices', 'cyclic', 'band_terms'),
+          ('instant matrices', 'cyclic', 'BandLayout'),
+          ('preconditioner set-up', 'cyclic', 'averaged_preconditioner'),
+          ('GMRES', 'cyclic', 'gmres'),
+          ('outputs', 'simulation', 'Simulation._result')]
+
+
+def phases(cfg, elements, repeat):
+    """{phase: best CPU [s]} of a cold steady state, each phase's own time (a phase called
+    inside another, e.g. the kinematics of the validity check, counts as its own), 'other' the
+    rest (transfer functions, the true-residual check, the states, the set-up in between)."""
+    from fourbar_rig.physics import linkage_fe
+    mods = {'simulation': simulation, 'linkage_fe': linkage_fe, 'cyclic': cyclic}
+    spent, stack, saved = {}, [], []
+
+    def timed(label, fn):
+        def run(*args, **kwargs):
+            stack.append(0.0)
+            c0 = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                took = time.process_time() - c0
+                inner = stack.pop()
+                spent[label] = spent.get(label, 0.0) + took - inner
+                if stack:
+                    stack[-1] += took
+        return run
+    for label, mod, name in PHASES:
+        owner = mods[mod]
+        if '.' in name:
+            owner, name = getattr(owner, name.split('.')[0]), name.split('.')[1]
+        saved.append((owner, name, owner.__dict__.get(name)))
+        setattr(owner, name, timed(label, getattr(owner, name)))
+    best_run: dict = {}
+    try:
+        for _ in range(repeat + 2):
+            spent.clear()
+            c0 = time.process_time()
+            Simulation(cfg, elements=elements).steady_state()
+            spent['total'] = time.process_time() - c0
+            if not best_run or spent['total'] < best_run['total']:
+                best_run = dict(spent)
+    finally:
+        for owner, name, fn in reversed(saved):
+            if fn is None:
+                delattr(owner, name)                  # it was inherited
+            else:
+                setattr(owner, name, fn)
+    best_run['other'] = best_run['total'] - sum(v for k, v in best_run.items() if k != 'total')
+    return best_run
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--quick', action='store_true')
     p.add_argument('--repeat', type=int, default=3)
+    p.add_argument('--phases', action='store_true',
+                   help='also where a cold steady state\'s CPU goes, per phase (best run)')
     a = p.parse_args(argv)
     steel = load_config('steel_342rpm')
     cases = [('thesis 4', steel, None), ('thesis, SLS', viscoelastic(steel), None),
@@ -157,6 +235,14 @@ def main(argv=None):
               f'{r["w_old"] * 1e3:>10.1f} {r["c_new_warm"] * 1e3:>8.2f} '
               f'{r["c_old_warm"] * 1e3:>10.2f} {r["diff"]:>15.1e} {r["it"]:>8} '
               f'{r["mb"]:>8.1f} {r["per"]:>10.0f}  {today}', flush=True)
+    if a.phases:
+        print(f'\nWhere a cold steady state goes (CPU ms, the best of {repeat + 2} runs):')
+        rows = {label: phases(cfg, el, repeat) for label, cfg, el in cases}
+        names = list(dict.fromkeys([p[0] for p in PHASES] + ['other', 'total']))
+        print(f'{"phase":>22} ' + ' '.join(f'{label:>12}' for label in rows))
+        for name in names:
+            print(f'{name:>22} ' + ' '.join(f'{r.get(name, 0.0) * 1e3:>12.1f}'
+                                            for r in rows.values()))
     return 0
 
 
