@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fourbar_rig.config import load_config, parse_config
+from fourbar_rig.physics.assembly import per_element
 from fourbar_rig.physics.band_rows import BandLayout, BandRows, band_terms
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
@@ -58,3 +59,10 @@ def test_band_terms_equal_the_element_matrices_assembled(kind, elements):
                         (terms.M, terms.C, terms.K)):
         D = md.dense(Ae)
         assert np.allclose(rows.block(every, every), D, rtol=0, atol=1e-12 * np.abs(D).max())
+
+
+def test_per_element_products_equal_one_einsum_over_the_instants():
+    rng = np.random.default_rng(5)
+    A, x = rng.standard_normal((7, 3, 6)), rng.standard_normal((11, 7, 6))
+    want = np.einsum('eij,tej->tei', A, x)
+    assert np.allclose(per_element(A, x), want, rtol=0, atol=1e-14 * np.abs(want).max())
