@@ -157,7 +157,11 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
 def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
           max_iterations: int, restart: int = 60) -> tuple[np.ndarray, int]:
     """x with |apply(x) - b| <= tol |b| (2-norm) by restarted GMRES (Saad & Schultz 1986;
-    Arnoldi by classical Gram-Schmidt, repeated when it cancels: Kahan's "twice is enough";
+    Arnoldi by classical Gram-Schmidt, repeated when it cancels (Kahan's "twice is enough"):
+    when the projection leaves less than 5 % of the vector's norm -- its rounding, ~eps of the
+    norm before, is then over 20 eps of the new basis vector; the usual 1/sqrt(2) threshold
+    (orthogonality to eps) ran the second pass at every product here, the first pass leaving
+    6-25 % of the norm (thesis to 32 elements a span), for no change in the iterations;
     the Hessenberg least-squares problem by Givens rotations updated a column at a time, its
     residual the last entry of the rotated right-hand side: Saad 2003, sec. 6.5.3), and the
     number of products taken."""
@@ -177,13 +181,13 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
             total += 1
             norm = np.linalg.norm(w)
             hc = np.zeros(j + 2)
-            for _ in range(2):         # a second pass only if the first lost digits
+            for _ in range(2):         # a second pass only if the first cancelled > 95 %
                 c = V[:j + 1] @ w
                 w -= c @ V[:j + 1]
                 hc[:j + 1] += c
                 hc[j + 1], last = np.linalg.norm(w), norm
                 norm = hc[j + 1]
-                if norm > 0.7 * last:
+                if norm > 0.05 * last:
                     break
             for i in range(j):                      # the previous rotations on the column
                 hc[i], hc[i + 1] = cs[i] * hc[i] + sn[i] * hc[i + 1], \
