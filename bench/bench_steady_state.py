@@ -35,7 +35,7 @@ loads 3.5, the true-residual check, transfer functions and states 4.6 ('other'),
 band diagonals (no (T, n_el, 6, 6) element arrays: no page faults left, ~3800 a run before at
 ~4.5 us each on this VM), per-element einsums for the loads and the viscoelastic history, the
 preconditioner's averages as GEMMs, one BLAS-thread controller a process (threadpool_limits:
-1.45 ms a call).  A direct method (the revolution map's chain of step operators, then its
+1.45 ms a call), Gram-Schmidt's second pass only when the first leaves < 5 % of the norm.  A direct method (the revolution map's chain of step operators, then its
 fixed point) was measured for the small mesh and not taken: the step operators 131 ms and the
 chain 55 ms alone at the thesis mesh (18 n^3 flops a step, ~300 Mflop), against 58 ms for the
 whole cyclic steady state.
