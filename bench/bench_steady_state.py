@@ -17,28 +17,29 @@ SLS and 8 elements, one run each (CI).  `--phases`: also where a cold steady sta
 phase by phase (each phase's own time, the best run).  Run with OPENBLAS_NUM_THREADS=1 for
 one-core figures.
 
-Measured 2026-12-16 10:30-11:00 UTC (the 2-core machine shared with other sessions' work, load
+Measured 2026-12-16 10:30-11:15 UTC (the 2-core machine shared with other sessions' work, load
 0.6-2.2, and slower than at 09:00: today's method took 185-210 ms on the thesis mesh against
-94 ms then), cold this code / the previous commit's cyclic solve (main at 927ae8b, its
-bench run just before, load 0.8) / today's method, ms: thesis 58-65 / 71 / 185-211 (11
-iterations), SLS 82-97 / 107 / 310-335 (12), 8 elements 77-84 / 97 / 449-471 (12), 16
-elements 135-141 / 166 / 1840-1862 (13), 32 elements 286-299 / 324 / 1309-1547 (15); strain
-diff <= 4.9e-10 of p-p (the same as before: the solutions moved by <= 4e-11 of the p-p);
-305-334 B a step and state number (437-457 before).  In runs alternating main and this code
+94 ms then), cold this code / the previous commit's cyclic solve (main at 927ae8b and 1edb863,
+its bench run just before, load 0.4-0.8) / today's method, ms: thesis 58-65 / 67-71 / 185-211
+(11 iterations), SLS 82-97 / 106-107 / 310-335 (12), 8 elements 77-84 / 89-97 / 433-471 (12),
+16 elements 133-141 / 155-166 / 1686-1862 (13), 32 elements 268-299 / 324-331 / 1267-1547
+(15); strain diff <= 4.9e-10 of p-p (the same as before: the solutions moved by <= 4e-11 of
+the p-p); 305-334 B a step and state number (437-457 before).  In runs alternating main and this code
 (a fresh process each, 12 cold steady states, min): thesis 81-88 / 58-60 ms, 8 elements
-128-137 / 88-90, 32 elements 363-369 / 304-318.  Where the thesis mesh's ~58 ms go
-(`--phases`, the quieter run): GMRES 23 (12 products of ~1.7 ms: five FFTs of the sequence,
-two DIA band products, the pin block's transform, the modal projection; Arnoldi ~2), every
-instant's matrices 5.7, preconditioner set-up 6.7, outputs 5.5, axial forces 4.6, pin maps and
-loads 3.5, the true-residual check, transfer functions and states 4.6 ('other'), model build
-1.9, kinematics 1.5, validity check 0.8.  What this code changed: the matrices straight into
+128-137 / 88-90, 32 elements 363-369 / 304-318.  Where the thesis mesh's ~55 ms go
+(`--phases`, best of 7, load 0.6): GMRES 21.3 (12 products of ~1.6 ms: five FFTs of the
+sequence, two DIA band products, the pin block's transform, the modal projection; Arnoldi
+~1.5), preconditioner set-up 6.4, every instant's matrices 5.6, outputs 4.9, axial forces 4.7,
+the true-residual check, transfer functions and states 4.4 ('other'), pin maps and loads 3.4,
+model build 1.9, kinematics 1.4, validity check 0.7.  What this code changed: the matrices straight into
 band diagonals (no (T, n_el, 6, 6) element arrays: no page faults left, ~3800 a run before at
 ~4.5 us each on this VM), per-element einsums for the loads and the viscoelastic history, the
 preconditioner's averages as GEMMs, one BLAS-thread controller a process (threadpool_limits:
-1.45 ms a call), Gram-Schmidt's second pass only when the first leaves < 5 % of the norm.  A direct method (the revolution map's chain of step operators, then its
-fixed point) was measured for the small mesh and not taken: the step operators 131 ms and the
-chain 55 ms alone at the thesis mesh (18 n^3 flops a step, ~300 Mflop), against 58 ms for the
-whole cyclic steady state.
+1.45 ms a call), Gram-Schmidt's second pass only when the first leaves < 5 % of the norm.
+A direct method (the revolution map's chain of step operators, then its fixed point) was
+measured for the small mesh and not taken: the step operators 131 ms and the chain 55 ms alone
+at the thesis mesh (18 n^3 flops a step, ~300 Mflop), against 55-60 ms for the whole cyclic
+steady state.
 Earlier (09:00, a quieter machine): thesis 33-40 / 94 ms (11 iterations), SLS 46-50 / 168 ms,
 8 elements 49-55 / 330 ms, 16 elements 87-97 / 1400 ms, 32 elements 217-273 / 710 ms (new /
 today's).  Before the pin-block reordering and the frequency-domain inertia: 57 / 79 / 116 /
