@@ -142,6 +142,7 @@ class SimNode(Node):
             self._pub['clock'] = pub(Clock, self.topics['clock'], qos(10))
         self._ser = checked_serializer(self.decimation, self._pub)
         self._wall0, self._waiting = None, False
+        self._end_wall: float | None = None    # when the last sample went out (duration_s)
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
                        'longest_tick_s': 0.0, 'publish_errors': 0}
         self._last_publish_error = ''
@@ -253,6 +254,7 @@ class SimNode(Node):
             self._finish()
 
     def _finish(self):
+        self._end_wall = time.monotonic()      # the stream ends here, not after the acks
         # a reliable subscriber that is behind (a busy machine) still gets the tail: the data
         # goes from the writer's history only while this process lives
         unacked = [name for name, pub in self._pub.items()
@@ -344,7 +346,10 @@ class SimNode(Node):
         out = {'sim_time_s': sim, 'samples': s['samples'], 'ticks': s['ticks'],
                'real_time_factor_set': self.params.real_time_factor,
                'real_time_factor_achieved': (sim - iv['sim']) / wall,
-               'real_time_factor_mean': sim / max(now - self._wall0, 1e-9),
+               # over the streaming, without the wait for the final acknowledgements (up to
+               # FINAL_ACK_TIMEOUT_S: a reliable reader acks at the writer's next heartbeat,
+               # ~2 s here, which read as a mean of 0.87 for a run that kept real time)
+               'real_time_factor_mean': sim / max((self._end_wall or now) - self._wall0, 1e-9),
                'overruns': s['overruns'], 'overruns_interval': s['overruns'] - iv['overruns'],
                'publish_errors': s['publish_errors'],
                'publish_errors_interval': s['publish_errors'] - iv['publish_errors'],
