@@ -42,9 +42,6 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     jpath, ppath, status = args[0], args[1], int(args[2])
-    os.environ.setdefault('MPLBACKEND', 'Agg')
-    warnings.showwarning = lambda message, *_a, **_k: print(
-        f'fourbar-rig: warning: {" ".join(str(message).split())}', file=sys.stderr)
     try:
         with open(jpath, encoding='utf-8') as fh:
             report = json.load(fh)
@@ -72,5 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
-if __name__ == '__main__':
+if __name__ == '__main__':           # the exec'd image: the CLI's headless backend and warnings
+    os.environ.setdefault('MPLBACKEND', 'Agg')
+    warnings.showwarning = lambda message, *_a, **_k: print(
+        f'fourbar-rig: warning: {" ".join(str(message).split())}', file=sys.stderr)
     sys.exit(main())
