@@ -208,20 +208,41 @@ class Integrator:
         a = consistent_acceleration(M, C, K, f, u, v) if a0 is None else np.array(a0, float)
         return StepState(t0, u, v, a, F, M @ a, C @ v + K @ u - f)
 
+    def _geometric(self, st: 'LinkageState', Bpin: np.ndarray) -> np.ndarray:
+        """Each element's stiffness per newton of axial force at one instant, (n_el, 6, 6) in
+        gathered coordinates: kG, and B^T kG B for the pin elements (the F kG term of
+        linkage_fe.frame_matrices through pin_transform; K is linear in F)."""
+        md = self.model
+        kg = md.kg1.copy()
+        B = Bpin[0]
+        kg[md.pin_el] = np.swapaxes(B, -1, -2) @ md.kg1[md.pin_el] @ B
+        return kg
+
     def step(self, s: 'StepState', t1: float) -> 'StepState':
-        """One step from state s to time t1 [s]; returns the new StepState."""
+        """One step from state s to time t1 [s]; returns the new StepState.  'iterated': the
+        axial forces of the new displacements until they change by <= 1e-10 of the largest;
+        each iteration's K is the first one's plus the geometric stiffness of the change in F
+        (K is linear in F), not a new assembly of the instant (~25x less a step)."""
         sc = self.scheme
         dt = t1 - s.t
         u_p, v_p = predict(sc, dt, s.u, s.v, s.a)
         F = None
-        for _ in range(50 if self.axial == 'iterated' else 1):
-            st, F, M, C, K, f = self._matrices(t1, s.u, F)
+        iterated = self.axial == 'iterated'
+        for i in range(50 if iterated else 1):
+            if i == 0:
+                st, F, M, C, K, f = self._matrices(t1, s.u, F)
+                F0, K0 = F, K
+                if iterated:
+                    Bpin = self.model.pin_element_maps(st)[0]
+                    kg = self._geometric(st, Bpin)
+            else:
+                K = K0 + self.model.dense((F - F0)[..., None, None] * kg)
             S = effective_matrix(sc, dt, M, C, K)
             a = np.linalg.solve(S, residual_rhs(sc, s.Ma, s.r, C @ v_p + K @ u_p - f))
             u, v = correct(sc, dt, u_p, v_p, a)
-            if self.axial != 'iterated':
+            if not iterated:
                 break
-            F_new = self._F(st, u)
+            F_new = self.model.axial_forces(self.model.local_displacements(u, Bpin))[0]
             self.iterations += 1
             change = np.max(np.abs(F_new - F))
             F = F_new
