@@ -4,12 +4,12 @@ the report.json the first half wrote, in a fresh image of the same process.
 Why a second image: the scores need the model (NumPy and SciPy, whose import alone loads
 ~30 MiB, half of it NumPy's test, random and f2py modules pulled in by SciPy's array-API layer)
 and the figure needs matplotlib (~30 MiB imported, ~8 MiB to draw and write the PNG). In one
-image both stay resident to the end: 105 MiB at the peak for a 10,000-sample CSV, over issue
-11's 100 MB. So :func:`fourbar_rig.cli.compare.cmd_compare` writes report.json, flushes its
+image both stay resident to the end: 97 MiB at the peak for a 10,000-sample CSV (105-108 MiB
+with the figure built beside the comparison), around issue 11's 100 MB. So :func:`fourbar_rig.cli.compare.cmd_compare` writes report.json, flushes its
 output and replaces its own image with this module (``os.execv``: same process id, same
 stdout and stderr, the exit status is this module's), which loads NumPy and matplotlib only.
-The two halves are never resident together; the cost is a second interpreter start and NumPy
-import (~0.1 s). README "Comparison", bench/bench_metrics.py for the figures.
+The two halves are never resident together (72 MiB at the peak); the cost is a second
+interpreter start and NumPy import (0.25-0.6 s on the session-5 machine). README "Comparison", bench/bench_metrics.py for the figures.
 
 Usage (what cmd_compare runs; not a user command)::
 

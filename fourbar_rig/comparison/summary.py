@@ -11,7 +11,6 @@ def fmt(value: object, spec: str) -> str:
     return 'n/a' if value is None else format(value, spec)
 
 
-
 def summary_lines(report: dict) -> list[str]:
     """A few lines: speed, revolutions, warnings and the main scores of both links."""
     r = report['revolutions']

@@ -53,7 +53,6 @@ import threading
 import time
 from typing import Any
 
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -74,7 +73,7 @@ from fourbar_rig.realtime.dds_profile import profile_environment
 from fourbar_rig.realtime.limits import speed_limits
 from fourbar_rig.realtime.pacing import Pacer, group_slices
 from fourbar_rig.realtime.sim_messages import qos_depth
-from fourbar_rig.realtime.stream import LINKS, RigStream
+from fourbar_rig.realtime.stream import RigStream
 from fourbar_rig.realtime.sim_parameters import (RUNTIME_PARAMETERS, SIM_DEFAULTS, SIM_UNITS,
                                     joint_state_decimation, run_record, topic_names,
                                     validate_rpm, validate_sim_params)
@@ -291,20 +290,15 @@ class SimNode(Node):
             with self._send_lock:            # the pacer thread and the executor both send
                 self._stats['publish_errors'] += failed
 
-    def _raw(self, name):
-        """The raw (serialised) publish of topic ``name`` and the handle to hold around it."""
-        handle = self._pub[name].handle
-        return getattr(handle, 'publish_raw', self._pub[name].publish), handle
-
     def _send_serialised(self, name, items):
-        send, handle = self._raw(name)
-        with handle:
-            self._send(name, send, items)
+        """Publish CDR bytes ``items`` on topic ``name`` (publish_raw where rclpy has it)."""
+        pub = self._pub[name]
+        with pub.handle:
+            self._send(name, getattr(pub.handle, 'publish_raw', pub.publish), items)
 
     def _publish(self, block, final=False):
         pub, ser = self._pub, self._ser
-        payloads = [(name,) + self._raw(name) + (items,)           # (topic, send, handle, items)
-                    for name, items in (ser.per_sample(block) if len(block) else {}).items()]
+        payloads = ser.per_sample(block) if len(block) else {}    # topic: bytes a sample
         group = self.params.publish_group if self._paced else 0
         for sl in group_slices(len(block), group):
             self._emit(float(block.t[sl.start]), float(block.t[sl.stop - 1]),
@@ -334,9 +328,8 @@ class SimNode(Node):
 
     def _send_group(self, payloads, sl):
         """Publish samples ``sl`` of every per-sample topic (one group)."""
-        for name, send, handle, items in payloads:
-            with handle:
-                self._send(name, send, items[sl])
+        for name, items in payloads.items():
+            self._send_serialised(name, items[sl])
 
     def status(self) -> dict[str, Any]:
         """The numbers of the status topic (dict)."""

@@ -184,11 +184,14 @@ class Integrator:
             raise SolverError('the step-by-step Integrator has no viscoelastic internal '
                               "variables; use axial_force 'quasistatic' or 'none' (step maps)")
 
-    def _F(self, st, u):
+    def _F(self, st, u, Bpin=None):
+        """Axial forces [N] (n_el,) at one instant: the linear mode's, or those of the
+        displacements u (Bpin: the instant's pin element maps, if the caller has them)."""
         md = self.model
         if self.axial in ('none', 'quasistatic'):
             return axial_forces_for(md, st, self.axial)[0]
-        Bpin = md.pin_element_maps(st)[0]
+        if Bpin is None:
+            Bpin = md.pin_element_maps(st)[0]
         return md.axial_forces(md.local_displacements(u, Bpin))[0]
 
     def _matrices(self, t, u_for_F, F=None):
@@ -208,10 +211,10 @@ class Integrator:
         a = consistent_acceleration(M, C, K, f, u, v) if a0 is None else np.array(a0, float)
         return StepState(t0, u, v, a, F, M @ a, C @ v + K @ u - f)
 
-    def _geometric(self, st: 'LinkageState', Bpin: np.ndarray) -> np.ndarray:
+    def _geometric(self, Bpin: np.ndarray) -> np.ndarray:
         """Each element's stiffness per newton of axial force at one instant, (n_el, 6, 6) in
-        gathered coordinates: kG, and B^T kG B for the pin elements (the F kG term of
-        linkage_fe.frame_matrices through pin_transform; K is linear in F)."""
+        gathered coordinates: kG, and B^T kG B for the pin elements (Bpin: their maps; the
+        F kG term of linkage_fe.frame_matrices through pin_transform; K is linear in F)."""
         md = self.model
         kg = md.kg1.copy()
         B = Bpin[0]
@@ -222,27 +225,27 @@ class Integrator:
         """One step from state s to time t1 [s]; returns the new StepState.  'iterated': the
         axial forces of the new displacements until they change by <= 1e-10 of the largest;
         each iteration's K is the first one's plus the geometric stiffness of the change in F
-        (K is linear in F), not a new assembly of the instant (~25x less a step)."""
-        sc = self.scheme
+        (K is linear in F), not a new assembly of the instant (an iterated steady state at
+        2 deg: 13.1 -> 3.0 s)."""
+        sc, md = self.scheme, self.model
         dt = t1 - s.t
         u_p, v_p = predict(sc, dt, s.u, s.v, s.a)
-        F = None
         iterated = self.axial == 'iterated'
+        st = md.rigid(*self.crank(t1))
+        Bpin = md.pin_element_maps(st)[0] if self.axial in ('lagged', 'iterated') else None
+        F = F0 = self._F(st, s.u, Bpin)
+        M, C, K0, f = (x[0] for x in dense_terms(md, st, F)[:4])
+        kg = self._geometric(Bpin) if iterated else None
+        K = K0
         for i in range(50 if iterated else 1):
-            if i == 0:
-                st, F, M, C, K, f = self._matrices(t1, s.u, F)
-                F0, K0 = F, K
-                if iterated:
-                    Bpin = self.model.pin_element_maps(st)[0]
-                    kg = self._geometric(st, Bpin)
-            else:
-                K = K0 + self.model.dense((F - F0)[..., None, None] * kg)
+            if i:
+                K = K0 + md.dense((F - F0)[..., None, None] * kg)
             S = effective_matrix(sc, dt, M, C, K)
             a = np.linalg.solve(S, residual_rhs(sc, s.Ma, s.r, C @ v_p + K @ u_p - f))
             u, v = correct(sc, dt, u_p, v_p, a)
             if not iterated:
                 break
-            F_new = self.model.axial_forces(self.model.local_displacements(u, Bpin))[0]
+            F_new = self._F(st, u, Bpin)
             self.iterations += 1
             change = np.max(np.abs(F_new - F))
             F = F_new
