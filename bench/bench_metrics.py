@@ -14,14 +14,13 @@ Run as a script (not collected by pytest):  python bench/bench_metrics.py [--qui
 3. Whole processes (cold start counted; the kernel is a C extension, so nothing compiles at
    run time): a fresh interpreter that imports the package and rates one pair of 10k traces;
    and ``fourbar-rig compare`` of a 10,000-sample CSV (342 rpm steel preset, 5 kHz, 11
-   revolutions) against the model, writing report.json and overlay.png: the median of R runs
-   (wall time, CPU time user + sys, peak RSS of that process alone over both its images --
-   the scores, then the overlay drawn by an exec'd fresh interpreter, cli/compare_overlay.py --
-   by os.wait4), and the same command in one image (main() called with its arguments: the
-   overlay drawn in the scoring interpreter) for the difference, beside the
-   baseline ``python -c "import numpy"`` in the same run, with the load average before and
-   after. The compare runs use the installed package (byte-compiled by pip; `make bench`
-   installs first), not the source tree. Budget (issue 11): 1.5 s and 100 MB.
+   revolutions) against the model, writing report.json and overlay.png (drawn with Pillow):
+   the median of R runs (wall time, CPU time user + sys, peak RSS of that process, by
+   os.wait4), beside the baselines ``python -c "import numpy"`` and ``python -c "import
+   matplotlib.figure"`` (what drawing the overlay with matplotlib would cost before drawing
+   anything) in the same run, with the load average before and after. The compare runs use
+   the installed package (byte-compiled by pip; `make bench` installs first), not the source
+   tree. Budget (issue 11): 1.5 s and 100 MB.
 --quick: one repetition (R = 2), no 100k, baselines at 1k (what CI runs so the script cannot
 rot). Figures depend on the load of the machine: compare the ratios.
 """
@@ -259,30 +258,26 @@ def main(argv=None):
     sec, cpu, rss, _ = median_process([sys.executable, '-c', code], env, runs)
     print(f'python -c "import; rate two 10k traces": {sec:.2f} s wall, {cpu:.2f} s CPU, '
           f'peak RSS {rss:.0f} MiB')
+    mpl_wall, mpl_cpu, mpl_rss, _ = median_process(
+        [sys.executable, '-c', 'import matplotlib.figure'], env, runs)
+    print(f'python -c "import matplotlib.figure" (baseline): {mpl_wall:.2f} s wall, '
+          f'{mpl_cpu:.2f} s CPU, peak RSS {mpl_rss:.0f} MiB')
     cli = pathlib.Path(sys.executable).parent / 'fourbar-rig'
     if cli.exists():
-        one = 'import sys\nfrom fourbar_rig.cli.main import main\nsys.exit(main(sys.argv[1:]))\n'
         with tempfile.TemporaryDirectory() as tmp:
             csv = os.path.join(tmp, 'rig.csv')
             write_csv(csv, 10000)
-            args = ['compare', csv, '--config', 'steel_342rpm', '--report']
+            args = ['compare', csv, '--config', 'steel_342rpm', '--report', os.path.join(tmp, 'r')]
             # the installed package, as a user runs the command: its modules byte-compiled at
             # installation (the source tree is not when PYTHONDONTWRITEBYTECODE is set, as it
             # is here: +0.1-0.3 s a run); `make bench` installs first
             user_env = {k: v for k, v in env.items() if k != 'PYTHONPATH'}
-            two_images, one_image = [], []       # alternating runs: the same machine state
-            for _ in range(runs):
-                two_images.append(whole_process([sys.executable, str(cli)] + args
-                                                + [os.path.join(tmp, 'r')], user_env, tmp))
-                one_image.append(whole_process([sys.executable, '-c', one] + args
-                                               + [os.path.join(tmp, 'r1')], user_env, tmp))
-        (sec, cpu, rss), walls = medians(two_images), [g[0] for g in two_images]
-        sec1, cpu1, rss1 = medians(one_image)
+            sec, cpu, rss, walls = median_process([sys.executable, str(cli)] + args, user_env,
+                                                  runs)
         print(f'fourbar-rig compare of a 10,000-sample CSV: {sec:.2f} s wall '
               f'({", ".join(f"{w:.2f}" for w in walls)}), {cpu:.2f} s CPU, peak RSS '
-              f'{rss:.0f} MiB; {sec / base_wall:.1f}x the numpy import')
-        print(f'   the same in one image (overlay drawn where it was scored): {sec1:.2f} s '
-              f'wall, {cpu1:.2f} s CPU, peak RSS {rss1:.0f} MiB')
+              f'{rss:.0f} MiB = {rss * 2**20 / 1e6:.0f} MB; {sec / base_wall:.1f}x the numpy '
+              f'import')
         print(f'   budget 1.5 s: {"met" if sec < 1.5 else "NOT met"} (wall); 100 MB: '
               f'{"met" if rss * 2**20 < 100e6 else "NOT met"}; load average after '
               f'{os.getloadavg()[0]:.1f}')

@@ -8,9 +8,11 @@
   the command line's, which imports a subcommand's heavy machinery only when it runs, and the
   numba-compiled co-rotational kernels (``LAZY``), imported when a nonlinear model first runs;
 * no module imports another module's private names;
-* no computational module imports matplotlib: plots live in ``plots.py`` modules and return a
-  Figure; only the CLI saves it; scoring a comparison and writing its JSON report (what
-  ``fourbar-rig compare`` does before its PNG) loads neither matplotlib nor scipy.signal.
+* no computational module imports a drawing library: plots live in ``plots.py`` modules and
+  return a figure (matplotlib) or an image (the comparison's overlay, Pillow, drawn by
+  ``comparison/raster_axes.py``); only the CLI and the nodes save them; scoring a comparison and
+  writing its JSON report (what ``fourbar-rig compare`` does before its PNG) loads neither
+  matplotlib, Pillow nor scipy.signal, and the whole command never loads matplotlib.
 """
 import ast
 import subprocess
@@ -86,7 +88,7 @@ def test_the_comparison_up_to_its_json_report_loads_no_plotting_or_signal_librar
     code = ('import sys\n'
             'import fourbar_rig.comparison.report, fourbar_rig.comparison.inputs\n'
             'import fourbar_rig.comparison.parameters, fourbar_rig.cli.compare\n'
-            'bad = sorted(m for m in sys.modules if m.split(".")[0] == "matplotlib"\n'
+            'bad = sorted(m for m in sys.modules if m.split(".")[0] in ("matplotlib", "PIL")\n'
             '             or m.startswith("scipy.signal"))\n'
             'print(bad); sys.exit(1 if bad else 0)')
     assert_runs(code)
@@ -182,11 +184,14 @@ def test_no_private_names_across_modules():
             assert not any(p.startswith('_') for p in mod.split('.')), f'{path}:{line}: {mod}'
 
 
-def test_matplotlib_only_in_plot_modules():
+def test_drawing_libraries_only_in_plot_modules():
     for path in CORE:
         for mod, _, line, _ in imports(path):
             if mod.split('.')[0] == 'matplotlib':
                 assert path.name == 'plots.py', f'{path}:{line}: matplotlib outside a plots module'
+            if mod.split('.')[0] == 'PIL':
+                assert path.name in ('plots.py', 'raster_axes.py'), \
+                    f'{path}:{line}: Pillow outside a plots module'
         assert 'matplotlib.use(' not in path.read_text(), path
 
 

@@ -19,10 +19,10 @@ gauges_topic=...`` picks one). ``--dtw-band`` sets the ISO/TS 18571 DTW band: ``
 whole samples (``36``). Prints the summary and where the report went. Exit status 0,
 1 when no revolution could be scored, 2 with one line on stderr for bad input (FourbarError).
 
-The scores are computed here; the summary and overlay.png come from a fresh image of the same
-process, :mod:`fourbar_rig.cli.compare_overlay` (the model's libraries and matplotlib are never
-resident together: issue 11's memory budget). ``register_compare(sub)`` adds the sub-command to
-an argparse subparsers (fourbar_rig/cli/main.py).
+``register_compare(sub)`` adds the sub-command to an argparse subparsers
+(fourbar_rig/cli/main.py). One process, one image: overlay.png is drawn with Pillow
+(comparison/raster_axes.py says why not matplotlib), so the model's libraries are the largest
+thing resident (issue 11's time and memory budget; bench/bench_metrics.py for the figures).
 """
 
 import argparse
@@ -30,7 +30,7 @@ import os
 import sys
 from typing import Any
 
-from fourbar_rig.errors import ConfigError, MetricsError
+from fourbar_rig.errors import ConfigError, DataError, MetricsError
 
 __all__ = ['register_compare', 'register', 'cmd_compare', 'compare_files', 'QUANTITY_CHOICES']
 
@@ -92,7 +92,7 @@ def compare_files(measured: str | os.PathLike[str], config: str,
                   ) -> tuple[dict[str, Any], str, str | None]:
     """Run one offline comparison; returns (report dict, json path, png path).
     dtw_band : DtwBand or its text (see the module docstring). overlay False: no PNG (png
-    path None) and matplotlib not imported."""
+    path None)."""
     from fourbar_rig.comparison.engine import Comparison
     from fourbar_rig.comparison.input_map import InputMap
     from fourbar_rig.comparison.iso18571 import DtwBand
@@ -130,51 +130,38 @@ def compare_files(measured: str | os.PathLike[str], config: str,
                       f'rpm, the configuration at {cfg.rpm:g} rpm')
     feed(comp, rec)
     report = build_report(comp, rec.label, cfg.name, extra, channels=rec.channels)
-    if not overlay:
-        jpath, _ = write_report(report, report_dir)
-        return report, jpath, None
-    from fourbar_rig.comparison.plots import overlay_figure     # matplotlib: only for the PNG
-    jpath, ppath = write_report(report, report_dir, overlay_figure(report))
-    return report, jpath, ppath
+    jpath, _ = write_report(report, report_dir)
+    return report, jpath, (_write_overlay(report, jpath) if overlay else None)
+
+
+def _write_overlay(report: dict[str, Any], jpath: str) -> str:
+    """overlay.png beside report.json (already written: nothing scored is lost if the PNG
+    cannot be written, a DataError naming it)."""
+    from fourbar_rig.comparison.plots import overlay_image
+    from fourbar_rig.comparison.report import REPORT_PNG, save_png
+    ppath = os.path.join(os.path.dirname(jpath), REPORT_PNG)
+    try:
+        save_png(overlay_image(report), ppath)
+    except OSError as exc:
+        raise DataError(f'cannot write the overlay {ppath}: {exc.strerror or exc}') from None
+    return ppath
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    """Score, write report.json, then finish (summary, overlay.png): in a fresh image of this
-    process (:mod:`fourbar_rig.cli.compare_overlay`, why there) when this is the process' own
-    command line (``args.own_process``), never returning unless the interpreter cannot be
-    executed; here otherwise (main() called from Python: tests, notebooks)."""
+    """Score, write report.json, print the summary, draw overlay.png; exit status 0, or 1
+    when no revolution was scored."""
+    from fourbar_rig.comparison.summary import summary_lines
     report, jpath, _ = compare_files(args.measured, args.config, args.report, args.simulated,
                                      args.reference, args.quantity, args.n_grid,
                                      args.speed_tolerance, _input_map(args.map), args.dtw_band,
                                      overlay=False)
-    from fourbar_rig.comparison.report import REPORT_PNG
-    ppath = os.path.join(os.path.dirname(jpath), REPORT_PNG)
-    status = 0 if report['per_revolution'] else 1
-    if getattr(args, 'own_process', False):
-        _exec_overlay(jpath, ppath, status)
-    from fourbar_rig.cli.compare_overlay import main as finish
-    return finish([jpath, ppath, str(status)])
-
-
-def _exec_overlay(jpath: str, ppath: str, status: int) -> None:
-    """Replace this process' image with ``python -m fourbar_rig.cli.compare_overlay`` on the
-    same package (its directory first on PYTHONPATH); returns if that cannot start, and under a
-    tracer or profiler (coverage, cProfile, a debugger), whose results the exec would lose."""
-    if not sys.executable or not os.access(sys.executable, os.X_OK):
-        return
-    if sys.gettrace() is not None or sys.getprofile() is not None:
-        return
-    import fourbar_rig
-    root = os.path.dirname(os.path.dirname(os.path.abspath(fourbar_rig.__file__)))
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join(p for p in (root, env.get('PYTHONPATH')) if p)
+    for line in summary_lines(report):
+        print(line)
     sys.stdout.flush()
-    sys.stderr.flush()
-    try:
-        os.execve(sys.executable, [sys.executable, '-m', 'fourbar_rig.cli.compare_overlay',
-                                   jpath, ppath, str(status)], env)
-    except OSError:
-        return
+    ppath = _write_overlay(report, jpath)
+    print(f'report: {jpath}')
+    print(f'overlay: {ppath}')
+    return 0 if report['per_revolution'] else 1
 
 
 def register_compare(sub: "argparse._SubParsersAction[argparse.ArgumentParser]"

@@ -242,16 +242,12 @@ def _one_line_warning(message: Warning | str, category: type[Warning], filename:
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault('MPLBACKEND', 'Agg')
     warnings.showwarning = _one_line_warning
-    # the command line of this process (the console script), not a call from Python code: a
-    # command may then replace the process image (compare, for its memory budget)
-    own_process = argv is None
     argv, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     args = parser.parse_args(argv)
     if ros_args and args.command != 'play':
         parser.error('--ros-args only goes with play')
     args.ros_args = ros_args
-    args.own_process = own_process
     try:
         code = args.func(args)
         sys.stdout.flush()           # a closed pipe shows here, not at interpreter exit

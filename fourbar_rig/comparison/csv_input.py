@@ -22,6 +22,7 @@ line and what is wrong.
 __all__ = ['MAX_CSV_FIELD', 'MAX_CSV_MAGNITUDE', 'pulse_edges', 'read_csv']
 
 import csv
+import operator
 import os
 
 import numpy as np
@@ -60,6 +61,22 @@ def _number(cell, path, line, column, allow_empty):
                         f'+-{MAX_CSV_MAGNITUDE:g} (SI units: strain as a ratio, w_rel in m, '
                         f'time in s)')
     return v
+
+
+def _column(cells: tuple[str, ...], lines: list[int], path: str, name: str,
+            allow_empty: bool) -> np.ndarray:
+    """The numbers of one column: ``float`` of every cell at once (C speed) when all are finite
+    and within range, else cell by cell with `_number`, which accepts the empty and 'nan' cells
+    the column allows and names the first bad one (line and value). Both give the same
+    numbers: `_number` strips the cell and calls ``float`` as well."""
+    try:
+        v = np.fromiter(map(float, cells), float, len(cells))
+        if np.all(np.abs(v) <= MAX_CSV_MAGNITUDE):                   # False for nan and inf
+            return v
+    except ValueError:
+        pass
+    return np.array([_number(c, path, line, name, allow_empty) for c, line in zip(cells, lines)],
+                    dtype=float)
 
 
 def _rows(reader, path):
@@ -109,8 +126,9 @@ def read_csv(path: str | os.PathLike[str], quantity: str | None = None) -> Measu
             raise DataError(f'{path} header {header}: needs columns time_s, coupler, rocker and '
                             f'exactly one of trigger, trigger_time_s'
                             + (f' (missing {missing})' if missing else ''))
-        idx = {c: header.index(c) for c in ('time_s', 'coupler', 'rocker', trig[0])}
-        rows = []
+        pick = operator.itemgetter(*(header.index(c)
+                                     for c in ('time_s', 'coupler', 'rocker', trig[0])))
+        picked, lines = [], []
         for row in rows_of:
             line = reader.line_num
             if not row or (len(row) == 1 and not row[0].strip()):
@@ -118,16 +136,16 @@ def read_csv(path: str | os.PathLike[str], quantity: str | None = None) -> Measu
             if len(row) != len(header):
                 raise DataError(f'{path} line {line}: {len(row)} cells, the header has '
                                 f'{len(header)} (truncated or malformed row)')
-            rows.append([_number(row[idx['time_s']], path, line, 'time_s', False),
-                         _number(row[idx['coupler']], path, line, 'coupler', True),
-                         _number(row[idx['rocker']], path, line, 'rocker', True),
-                         _number(row[idx[trig[0]]], path, line, trig[0],
-                                 trig[0] == 'trigger_time_s')])
+            lines.append(line)
+            picked.append(pick(row))
+    cells = list(zip(*picked)) or [(), (), (), ()]
+    data = np.column_stack([_column(c, lines, path, name, allow_empty) for c, name, allow_empty
+                            in zip(cells, ('time_s', 'coupler', 'rocker', trig[0]),
+                                   (False, True, True, trig[0] == 'trigger_time_s'))])
     if declared is not None and declared not in QUANTITIES:
         raise DataError(f'{path}: "# quantity: {declared}" must be one of {", ".join(QUANTITIES)}')
     if quantity is not None and declared is not None and quantity != declared:
         raise DataError(f'{path} declares quantity {declared!r}, but {quantity!r} was asked for')
-    data = np.array(rows, dtype=float).reshape(-1, 4)
     if data.shape[0] < 2:
         raise DataError(f'{path} has {data.shape[0]} data rows; a comparison needs at least two '
                         f'revolutions of samples')

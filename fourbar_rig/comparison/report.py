@@ -22,9 +22,9 @@
 * ``traces``: ``angle_deg`` and per link ``mean``, ``std``, ``reference`` on the grid.
 
 ``overlay.png``: coupler and rocker, measured average with a +-1 sigma band and the reference
-against crank angle, like Wang (1984) Figs. 5-2 and 5-4: the figure is built by
-:func:`fourbar_rig.comparison.plots.overlay_figure` and handed to :func:`write_report` by its
-caller (the CLI, the node), so this module and whatever imports it never load matplotlib.
+against crank angle, like Wang (1984) Figs. 5-2 and 5-4: the image is built by
+:func:`fourbar_rig.comparison.plots.overlay_image` and handed to :func:`write_report` by its
+caller (the CLI, the node), so this module and whatever imports it load no drawing library.
 """
 import json
 import math
@@ -40,16 +40,22 @@ from fourbar_rig.errors import DataError
 from fourbar_rig.comparison.reference_trace import QUANTITIES
 from fourbar_rig.comparison.summary import fmt, summary_lines
 
-__all__ = ['build_report', 'write_report', 'summary_lines', 'json_safe', 'REPORT_JSON',
-           'REPORT_PNG', 'fmt', 'Figure']
+__all__ = ['build_report', 'write_report', 'save_png', 'summary_lines', 'json_safe', 'REPORT_JSON',
+           'REPORT_PNG', 'fmt', 'Picture']
 
 REPORT_JSON, REPORT_PNG = 'report.json', 'overlay.png'
 
 
-class Figure(Protocol):
-    """What `write_report` needs of a figure: a matplotlib ``Figure``'s ``savefig``."""
+class Picture(Protocol):
+    """What `write_report` needs of an overlay: a Pillow ``Image``'s ``save``."""
 
-    def savefig(self, fname: str) -> Any: ...
+    def save(self, fp: str, format: str | None = None, **params: Any) -> Any: ...
+
+
+def save_png(image: Picture, path: str) -> None:
+    """The overlay as PNG at zlib level 3: 25 ms against 50 ms at Pillow's default 6 for the
+    800 x 650 overlay, 53 against 50 kB (measured 2026-12-16)."""
+    image.save(path, format='PNG', compress_level=3)
 
 
 def json_safe(x: Any) -> Any:
@@ -138,9 +144,10 @@ def build_report(comp: Comparison, measured_label: str, config_name: str = '',
 
 
 def write_report(report: dict[str, Any], directory: str | os.PathLike[str],
-                 overlay: Figure | None = None) -> tuple[str, str | None]:
-    """Write report.json and, given its figure (`fourbar_rig.comparison.plots.overlay_figure`),
-    overlay.png into directory (created); returns both paths (None for no figure)."""
+                 overlay: Picture | None = None) -> tuple[str, str | None]:
+    """Write report.json and, given its image (`fourbar_rig.comparison.plots.overlay_image`),
+    overlay.png into directory (created); returns both paths (None for no image). The JSON is
+    complete on disk before the PNG is started: a PNG that cannot be written loses no score."""
     ppath = None
     try:
         os.makedirs(directory, exist_ok=True)
@@ -151,7 +158,7 @@ def write_report(report: dict[str, Any], directory: str | os.PathLike[str],
         os.replace(tmp, jpath)
         if overlay is not None:
             ppath = os.path.join(directory, REPORT_PNG)
-            overlay.savefig(ppath)
+            save_png(overlay, ppath)
     except OSError as exc:
         raise DataError(f'cannot write the report into {directory}: '
                         f'{exc.strerror or exc}') from None

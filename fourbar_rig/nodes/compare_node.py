@@ -38,7 +38,7 @@ from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
 from fourbar_rig.comparison.parameters import (COMPARE_DEFAULTS, SCORE_FIELDS, build_engine, report_dir,
                                         score_payload, score_vector, status_payload,
                                         validate_compare_params)
-from fourbar_rig.comparison.plots import overlay_figure
+from fourbar_rig.comparison.plots import overlay_image
 from fourbar_rig.comparison.report import build_report, summary_lines, write_report
 from fourbar_rig.errors import ConfigError, FourbarError
 from fourbar_rig.nodes.entry import node_startup, run_node
@@ -297,7 +297,7 @@ class CompareNode(Node):
             return None
         try:
             report = self.report()
-            path, _ = write_report(report, report_dir(self.params), overlay_figure(report))
+            path, _ = write_report(report, report_dir(self.params), overlay_image(report))
         except FourbarError as exc:
             self.get_logger().error(str(exc))
             return None

@@ -1,9 +1,8 @@
-"""`fourbar-rig compare` as a user runs it, one process in two images: the scores computed with
-the model (NumPy, SciPy), report.json written, then the image replaced by
-fourbar_rig.cli.compare_overlay, which prints the summary and draws overlay.png with matplotlib
-(issue 11's memory budget: the two library sets are never resident together; the figures are in
-bench/bench_metrics.py). Each image's imports are read from its own ``-X importtime`` profile
-(PYTHONPROFILEIMPORTTIME is inherited through exec; each interpreter prints its own header)."""
+"""`fourbar-rig compare` as a user runs it, its own process: the scores computed with the model
+(NumPy, SciPy), report.json written, the summary printed, overlay.png drawn with Pillow and no
+matplotlib loaded (issue 11's time and memory budget: matplotlib's import alone was two thirds
+of the 1.5 s; the figures are in bench/bench_metrics.py). The imports are read from the
+process's ``-X importtime`` profile."""
 import json
 import os
 import re
@@ -40,7 +39,7 @@ def rig_csv(tmp_path_factory):
 
 
 def run_cli(*argv):
-    """fourbar-rig ARGV as its own process's command line, with both images' import profiles."""
+    """fourbar-rig ARGV as its own process's command line, with its import profile."""
     code = (f'import sys; sys.path.insert(0, {REPO!r}); '
             'from fourbar_rig.cli.main import main; sys.exit(main())')
     env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1', MPLBACKEND='Agg')
@@ -50,8 +49,8 @@ def run_cli(*argv):
 
 
 def images(stderr):
-    """Per interpreter image, in order: the top-level packages it imported and every
-    fourbar_rig module."""
+    """Per interpreter image (a process that exec'd would show two), in order: the top-level
+    packages it imported and every fourbar_rig module."""
     out = []
     for part in stderr.split(HEADER)[1:]:
         names = re.findall(r'^import time:\s+\d+ \|\s+\d+ \| *(\S+)$', part, re.M)
@@ -60,15 +59,14 @@ def images(stderr):
     return out
 
 
-def test_compare_scores_with_the_model_then_draws_in_a_fresh_image(rig_csv, tmp_path):
+def test_compare_scores_with_the_model_and_draws_without_matplotlib(rig_csv, tmp_path):
     out = tmp_path / 'rep'
     r = run_cli('compare', rig_csv, '--config', 'steel_342rpm', '--report', out)
     assert r.returncode == 0, r.stderr[-3000:]
-    first, second = images(r.stderr)          # exactly two images: exec'd once
-    assert {'scipy', 'fourbar_rig.physics.simulation'} <= first and 'matplotlib' not in first
-    assert {'matplotlib', 'fourbar_rig.comparison.plots',
-            'fourbar_rig.comparison.summary'} <= second
-    assert not second & {'scipy', 'fourbar_rig.physics', 'fourbar_rig.comparison.engine'}
+    (only,) = images(r.stderr)                # one image: nothing exec'd
+    assert {'scipy', 'PIL', 'fourbar_rig.physics.simulation',
+            'fourbar_rig.comparison.plots'} <= only
+    assert 'matplotlib' not in only
     lines = r.stdout.splitlines()
     assert lines[0].startswith(f'measured {rig_csv} against model steel_342rpm')
     assert lines[-2:] == [f'report: {out / "report.json"}', f'overlay: {out / "overlay.png"}']
@@ -89,27 +87,3 @@ def test_an_overlay_that_cannot_be_written_keeps_the_report_and_exits_2(rig_csv,
         f'fourbar-rig: error: cannot write the overlay {out / "overlay.png"}'), errors
     assert json.loads((out / 'report.json').read_text())['per_revolution']   # nothing lost
     assert r.stdout.startswith('measured ') and 'overlay:' not in r.stdout
-
-
-def test_the_overlay_image_refuses_anything_but_its_three_arguments(tmp_path):
-    from fourbar_rig.cli.compare_overlay import main
-    assert main([]) == 2
-    assert main([str(tmp_path / 'none.json'), str(tmp_path / 'o.png'), '7']) == 2
-    assert main([str(tmp_path / 'none.json'), str(tmp_path / 'o.png'), '0']) == 2
-    (tmp_path / 'bad.json').write_text('{"measured": ')
-    assert main([str(tmp_path / 'bad.json'), str(tmp_path / 'o.png'), '0']) == 2
-    assert not (tmp_path / 'o.png').exists()
-
-
-def test_under_a_profiler_the_command_stays_in_one_image(rig_csv, tmp_path):
-    """cProfile (as coverage or a debugger) would lose its results to the exec: one image."""
-    env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1', MPLBACKEND='Agg',
-               PYTHONPATH=REPO)
-    r = subprocess.run([sys.executable, '-m', 'cProfile', '-o', str(tmp_path / 'p.out'), '-m',
-                        'fourbar_rig.cli.main', 'compare', str(rig_csv), '--config',
-                        'steel_342rpm', '--report', str(tmp_path / 'rep')],
-                       capture_output=True, text=True, timeout=180, env=env, cwd='/')
-    assert r.returncode == 0, r.stderr[-3000:]
-    (only,) = images(r.stderr)
-    assert {'scipy', 'matplotlib'} <= only
-    assert (tmp_path / 'p.out').stat().st_size > 0 and (tmp_path / 'rep' / 'overlay.png').exists()
