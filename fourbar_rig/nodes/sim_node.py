@@ -39,7 +39,10 @@ topic                       type                        content
 ==========================  ==========================  ===========================================
 
 QoS: every topic reliable, keep-last; per-sample topics depth = one second of samples (a slow
-subscriber may stall that long without losing data; keep-all would block the publisher);
+subscriber may stall that long without losing data; keep-all would block the publisher).
+A per-sample topic with no subscriber is neither serialised nor sent (checked each tick, so a
+subscriber that joins gets samples from the next block on; volatile durability means it could
+not have had the earlier ones anyway), counted in the status' ``samples_unsubscribed``;
 rig_config transient-local depth 1 (a late recorder still gets it).  Parameters:
 :class:`fourbar_rig.realtime.sim_parameters.SimParameters`; only ``rpm`` may change while running.  An unknown
 ``-p`` name, a bad value or a bad configuration is one error line and exit code 2.
@@ -72,7 +75,7 @@ from fourbar_rig.parameters import as_parameters
 from fourbar_rig.realtime.dds_profile import profile_environment
 from fourbar_rig.realtime.limits import speed_limits
 from fourbar_rig.realtime.pacing import Pacer, group_slices
-from fourbar_rig.realtime.sim_messages import qos_depth
+from fourbar_rig.realtime.sim_messages import PER_SAMPLE, qos_depth
 from fourbar_rig.realtime.stream import RigStream
 from fourbar_rig.realtime.sim_parameters import (RUNTIME_PARAMETERS, SIM_DEFAULTS, SIM_UNITS,
                                     joint_state_decimation, run_record, topic_names,
@@ -143,7 +146,8 @@ class SimNode(Node):
         self._wall0, self._waiting = None, False
         self._end_wall: float | None = None    # when the last sample went out (duration_s)
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
-                       'longest_tick_s': 0.0, 'publish_errors': 0}
+                       'longest_tick_s': 0.0, 'publish_errors': 0,
+                       'unsubscribed': dict.fromkeys(self._per_sample_topics(), 0)}
         self._last_publish_error = ''
         self._send_lock = threading.Lock()
         # paced: computed one block ahead, released in groups by the pacer thread
@@ -217,7 +221,7 @@ class SimNode(Node):
             return
         if self._wall0 is None:
             want = self.params.wait_for_subscribers
-            per_sample = [k for k in ('gauges', 'ideal', 'gauges_measured') if k in self._pub]
+            per_sample = self._per_sample_topics()
             if want and min(self._pub[k].get_subscription_count() for k in per_sample) < want:
                 if not self._waiting:
                     self._waiting = True
@@ -296,9 +300,24 @@ class SimNode(Node):
         with pub.handle:
             self._send(name, getattr(pub.handle, 'publish_raw', pub.publish), items)
 
+    def _per_sample_topics(self) -> list[str]:
+        return [k for k in PER_SAMPLE if k in self._pub]
+
+    def _subscribed(self, n: int) -> list[str]:
+        """The per-sample topics with a subscriber now; the others' ``n`` samples are counted
+        as unsent (module docstring)."""
+        out = []
+        for name in self._per_sample_topics():
+            if self._pub[name].get_subscription_count() > 0:
+                out.append(name)
+            else:
+                self._stats['unsubscribed'][name] += n
+        return out
+
     def _publish(self, block, final=False):
         pub, ser = self._pub, self._ser
-        payloads = ser.per_sample(block) if len(block) else {}    # topic: bytes a sample
+        # topic: bytes a sample, of the topics somebody subscribes to
+        payloads = ser.per_sample(block, self._subscribed(len(block))) if len(block) else {}
         group = self.params.publish_group if self._paced else 0
         for sl in group_slices(len(block), group):
             self._emit(float(block.t[sl.start]), float(block.t[sl.stop - 1]),
@@ -352,6 +371,7 @@ class SimNode(Node):
                'publish_group': self.params.publish_group if self._paced else 0,
                'paced_jobs_failed': self._pacer.stats.failed if self._paced else 0,
                'cpu_fraction': (time.process_time() - iv['cpu']) / wall,
+               'samples_unsubscribed': dict(s['unsubscribed']),
                'rpm_setpoint': self.stream.rpm_setpoint,
                'rpm_mean': float(self.stream.drive.mean_speed(sim))}
         if self.live is not None:

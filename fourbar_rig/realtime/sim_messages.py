@@ -19,7 +19,8 @@ depth 1 transient local; :func:`offered_qos` is that offer as a recorder sees it
 (:mod:`fourbar_rig.bag.cdr_batch`), the bytes a raw subscription hands a recorder.
 """
 
-__all__ = ['LINKS', 'GAUGE_NAMES', 'IDEAL_NAMES', 'MEASURED_NAMES', 'JOINT_NAMES', 'TOPIC_TYPES',
+__all__ = ['LINKS', 'GAUGE_NAMES', 'IDEAL_NAMES', 'MEASURED_NAMES', 'JOINT_NAMES', 'PER_SAMPLE',
+           'TOPIC_TYPES',
            'qos_depth', 'offered_qos', 'per_sample_rows', 'BlockSerializer']
 
 import math
@@ -102,10 +103,13 @@ class BlockSerializer:
                           'gauges_measured': _template(MEASURED_NAMES),
                           'joint_states': _template(JOINT_NAMES, 3)}
 
-    def per_sample(self, block: Block) -> Dict[str, List[bytes]]:
-        """Bytes of each per-sample topic's messages, in sample order."""
+    def per_sample(self, block: Block,
+                   only: Collection[str] | None = None) -> Dict[str, List[bytes]]:
+        """Bytes of each per-sample topic's messages, in sample order (of the topics in
+        ``only`` too, if given: the sim node's topics that have a subscriber)."""
+        topics = self.topics if only is None else self.topics & set(only)
         return {name: self.templates[name].batch(block.stamp_ns, values)
-                for name, values in per_sample_rows(block, self.topics).items()}
+                for name, values in per_sample_rows(block, topics).items()}
 
     def joint_states(self, block: Block) -> List[Tuple[int, bytes]]:
         """(stamp, bytes) of the block's joint states; its torque must be filled."""

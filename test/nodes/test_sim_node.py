@@ -111,9 +111,9 @@ def close(a, b, rel=1e-8):
 
 # ---------------------------------------------------------------------- in this process
 def start_in_process(ctx, prefix, **params):
-    overrides = [Parameter(k, value=v) for k, v in dict(
+    overrides = [Parameter(k, value=v) for k, v in {**dict(
         topic_prefix=prefix, sample_rate_hz=500.0, joint_state_rate_hz=50.0,
-        wait_for_subscribers=1, **params).items()]
+        wait_for_subscribers=1), **params}.items()]
     return SimNode(context=ctx, parameter_overrides=overrides)
 
 
@@ -173,6 +173,46 @@ def test_in_process_topics_stamps_values_and_rpm_change(ros_context):
                for m in js)
     status = json.loads(listener.msgs['status'][-1].data)
     assert status['samples'] == count and status['rpm_setpoint'] == NEW_RPM
+
+
+def test_in_process_a_topic_nobody_subscribes_to_is_not_sent_and_counted(ros_context):
+    """Lazy per-sample topics: /ideal without a subscriber is neither serialised nor sent;
+    every sample is either sent or counted in samples_unsubscribed; a subscriber that joins
+    later gets every sample from a block on (a contiguous tail)."""
+    prefix, rate, duration = f'/t_sim_lazy_{os.getpid()}', 500.0, 3.0
+    ex = SingleThreadedExecutor(context=ros_context)
+    node = Node('t_sim_lazy_listener', context=ros_context)
+    q = QoSProfile(depth=6000, reliability=ReliabilityPolicy.RELIABLE)
+    got = {'gauges': [], 'ideal': [], 'status': []}
+    node.create_subscription(JointState, f'{prefix}/gauges', got['gauges'].append, q, raw=True)
+    node.create_subscription(String, f'{prefix}/status', got['status'].append, q)
+    sim = start_in_process(ros_context, prefix, duration_s=duration, wait_for_subscribers=0)
+    try:
+        ex.add_node(sim)
+        ex.add_node(node)
+        assert spin_until(ex, lambda: sim.stream.time_s >= 1.0, 20)
+        node.create_subscription(JointState, f'{prefix}/ideal', got['ideal'].append, q,
+                                 raw=True)
+        ex.spin_until_future_complete(sim.done, timeout_sec=30)
+        assert sim.done.done()
+        spin_until(ex, lambda: False, 0.5)
+        final = sim.status()
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        node.destroy_node()
+    count = math.floor(duration * rate) + 1
+    unsent = final['samples_unsubscribed']
+    assert final['samples'] == count and 'gauges_measured' not in unsent
+    assert len(got['gauges']) + unsent['gauges'] == count
+    assert len(got['gauges']) > count / 2                      # matched within the first second
+    ideal = [stamp_ns(deserialize_message(b, JointState).header) for b in got['ideal']]
+    assert 0 < len(ideal) < count - rate / 2                    # joined after a second
+    assert len(ideal) + unsent['ideal'] == count
+    step = NS / rate
+    assert np.all(np.abs(np.diff(ideal) - step) <= 1)           # contiguous: nothing skipped
+    gauges = [stamp_ns(deserialize_message(b, JointState).header) for b in got['gauges']]
+    assert ideal[-1] == gauges[-1]                              # the tail up to the last sample
 
 
 def run_variant(ctx, tmp_path, raw, tag, topic, timeout_s, rate=500.0, duration=1.0):
