@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """CPU use, sample lateness and what a shallow subscriber gets from the sim node at real time.
 
-Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) five times in
+Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) six times in
 a row, each for the same simulated time, on the default preset (steel_342rpm):
 
-0. after, as the issue states the condition: paced (groups of 4), the depth-5 subscriber below
-   the only reader of <prefix>/gauges (its own arrivals give the lateness), <prefix>/ideal taken
-   by the second subscriber process;
+00. ``ros2 topic hz`` alone, as the issue states the condition: paced (groups of 4), the
+   depth-5 subscriber below the only reader of any per-sample topic (its own arrivals give the
+   lateness); nobody takes <prefix>/ideal, which the node then neither serialises nor sends;
+0. the same with <prefix>/ideal taken by the second subscriber process;
 1. after: paced publishing (``publish_group`` 4: each 50 ms block released in groups of 4
    samples as they fall due) with the node's Fast DDS profile (realtime/dds_profile.py);
 2. paced with Fast DDS's defaults (a profile file stating them: the node then loads none of its
@@ -135,7 +136,7 @@ DEFAULTS_PROFILE = ('<?xml version="1.0" encoding="UTF-8" ?>\n'
 
 
 def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaults=False,
-            gauge_listener=True):
+            gauge_listener=True, ideal_sink=True):
     import numpy as np
     import rclpy
     from rclpy.node import Node
@@ -173,7 +174,7 @@ def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaul
            '-p', 'wait_for_subscribers:=1', '-p', f'publish_group:={group}',
            '--log-level', 'warn']
     sink = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--sink-child',
-                             str(seconds + warmup_s + 30)], env=env)
+                             str(seconds + warmup_s + 30)], env=env) if ideal_sink else None
     # the shallow subscriber listens to the measurement window only (it starts before the node
     # and stops at SIGINT; the node's whole run is counted, the span from its arrivals)
     shallow = subprocess.Popen([sys.executable, str(SHALLOW), f'{PREFIX}/gauges',
@@ -205,7 +206,7 @@ def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaul
         shallow_report = json.loads([ln for ln in out.splitlines() if ln.startswith('{')][-1])
     finally:
         for p in (proc, sink, shallow):
-            if p.poll() is None:
+            if p is not None and p.poll() is None:
                 p.terminate()
                 p.wait(timeout=10)
         executor.shutdown()
@@ -247,6 +248,7 @@ def main():
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     seconds = args.seconds or (4.0 if args.quick else 20.0)
     ex = args.shallow_executor
+    only = measure(seconds, False, 4, ex, gauge_listener=False, ideal_sink=False)
     alone = measure(seconds, False, 4, ex, gauge_listener=False)
     rig = measure(seconds, False, 4, ex)
     defaults = measure(seconds, False, 4, ex, dds_defaults=True)
@@ -255,7 +257,8 @@ def main():
     load = os.getloadavg()[0]
     print(f'sim_node, steel_342rpm at real time, {seconds:g} s window ({RATE} Hz; gauges and ideal '
           f'each taken by another process; load average {load:.1f} on {os.cpu_count()} cores):')
-    for name, r in (('after, one gauges reader', alone), ('after: paced, groups of 4', rig),
+    for name, r in (('ros2 topic hz alone', only), ('after, one gauges reader', alone),
+                    ('after: paced, groups of 4', rig),
                     ('paced, Fast DDS defaults', defaults),
                     ('before: a block at once', before), ('baseline (publishing only)', base)):
         print(f'  {name:27s} CPU {100 * r["cpu_fraction"]:5.1f} % of a core, '
@@ -266,8 +269,10 @@ def main():
               f'{r["sub_lateness_p99_s"]:.4f}/{r["sub_lateness_max_s"]:.4f} s; '
               f'best-effort depth-5 subscriber ({ex}) got '
               f'{100 * r["shallow_fraction"]:.1f} %, measured {r["shallow_rate_hz"]:.1f} Hz')
-    print(f'  one gauges reader: the depth-5 subscriber the only reader of gauges (lateness from its '
-          f'own arrivals), as the issue states it; the other lines add a reliable gauges reader')
+    print(f'  ros2 topic hz alone: the depth-5 subscriber the only reader of any per-sample topic '
+          f'(nobody takes ideal, which the node then does not send); one gauges reader: the same '
+          f'with ideal taken by another process (lateness from the depth-5 arrivals in both); '
+          f'the other lines add a reliable gauges reader')
     print(f'  paced / before: depth-5 fraction {rig["shallow_fraction"] / max(before["shallow_fraction"], 1e-9):.1f}x, '
           f'worst lateness {rig["node_worst_lateness_s"] / max(before["node_worst_lateness_s"], 1e-9):.2f}x, '
           f'CPU {rig["cpu_fraction"] / max(before["cpu_fraction"], 1e-9):.2f}x '
