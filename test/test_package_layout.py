@@ -24,6 +24,7 @@ ROSDEP = {'rclpy': 'rclpy', 'std_msgs': 'std_msgs', 'sensor_msgs': 'sensor_msgs'
           'rcl_interfaces': 'rcl_interfaces', 'ament_index_python': 'ament_index_python',
           'launch': 'launch', 'launch_ros': 'launch_ros', 'numpy': 'python3-numpy',
           'scipy': 'python3-scipy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+          'PIL': 'python3-pil',
           'tqdm': 'python3-tqdm', 'zstandard': 'python3-zstandard', 'lz4': 'python3-lz4',
           'pytest': 'python3-pytest', 'numba': 'python3-numba', 'dask': 'python3-dask',
           'distributed': 'python3-distributed', 'threadpoolctl': 'python3-threadpoolctl'}
