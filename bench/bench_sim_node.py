@@ -171,7 +171,9 @@ def measure(seconds, baseline, group, shallow_executor, warmup_s=2.0, dds_defaul
     cmd = [sys.executable, str(Path(__file__).resolve()),
            '--baseline-child' if baseline else '--rig-child', '--ros-args',
            '-p', f'topic_prefix:={PREFIX}', '-p', f'duration_s:={seconds + warmup_s + 1.0}',
-           '-p', 'wait_for_subscribers:=1', '-p', f'publish_group:={group}',
+           # wait_for_subscribers counts every per-sample topic: without the ideal sink the node
+           # starts on its own, seconds after the subscriber (its start-up: discovery is done)
+           '-p', f'wait_for_subscribers:={int(ideal_sink)}', '-p', f'publish_group:={group}',
            '--log-level', 'warn']
     sink = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--sink-child',
                              str(seconds + warmup_s + 30)], env=env) if ideal_sink else None
