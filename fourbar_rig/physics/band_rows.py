@@ -2,13 +2,14 @@
 
 The model's DOF numbering gives every assembled matrix half-bandwidth HALF_BAND (linkage_fe),
 so the matrix at instant t is stored by its 2 HALF_BAND + 1 diagonals, indexed by column as
-scipy's DIA format does: D[t, d, j] = A_t[j - (d - HALF_BAND), j] (zero where that row is
-outside the matrix), instant by instant (so an instant's block of rows and columns and the
-revolution's mean are gathers from contiguous rows).  Over a sequence of vectors (T, n) the T
-matrices are one block-diagonal matrix with the same 2 HALF_BAND + 1 diagonals (the entries
-crossing instants are the zeros), so a product is one DIA product (scipy.sparse: a loop in C
-over contiguous diagonals, no index arrays to read: 30 % less time than the same numbers as
-CSR, measured), on the diagonals ordered diagonal-first (one copy, for the matrices multiplied).
+scipy's DIA format does: D[d, j, t] = A_t[j - (d - HALF_BAND), j] (zero where that row is
+outside the matrix), DOF-major with the instants last (so an instant's block of rows and
+columns and the revolution's mean are gathers and a reduction over contiguous rows).  Over a
+sequence of vectors stored DOF-major, x[j, t] (n, T) -- the layout the cyclic steady state
+keeps, whose FFTs over the instants run along contiguous rows -- the T matrices are one matrix
+with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so a product is one DIA
+product (scipy.sparse: a loop in C over contiguous diagonals, no index arrays to read: 30 %
+less time than the same numbers as CSR, measured) on D as it is stored (no copy).
 
 `band_terms` assembles M, C, K of a revolution straight into this storage, without the
 (T, n_el, 6, 6) element arrays of FlexibleFourBar.terms: every element but the two pin
@@ -55,28 +56,29 @@ class BandLayout:
             self.nd, self.n)
 
     def elements(self, Ae: np.ndarray) -> np.ndarray:
-        """Diagonals (ND + 1, T, n) of element matrices Ae (T, n_el, 6, 6) of every element."""
+        """Diagonals (ND + 1, n, T) of element matrices Ae (T, n_el, 6, 6) of every element."""
         T, n = Ae.shape[0], self.n
-        at = (self.diag * T * n + self.col)[None] + n * np.arange(T)[:, None, None]
-        D = np.bincount(at.ravel(), Ae.ravel(), (self.nd + 1) * T * n).reshape(-1, T, n)
+        at = ((self.diag * n + self.col) * T)[None] + np.arange(T)[:, None, None]
+        D = np.bincount(at.ravel(), Ae.ravel(), (self.nd + 1) * T * n).reshape(-1, n, T)
         D[-1] = 0.0
         return D
 
 
 class BandRows:
-    """The diagonals D (ND + 1, T, n) of T instants' matrices (`BandLayout`; D[ND] zero); with
-    ``dia``, also the block-diagonal DIA matrix (on D's first ND rows, no copy) for `dot`."""
+    """The diagonals D (ND + 1, n, T) of T instants' matrices (`BandLayout`; D[ND] zero); with
+    ``dia``, also the DIA matrix of every instant on DOF-major sequences (on D's first ND rows,
+    no copy) for `dot`."""
 
     def __init__(self, lay: BandLayout, D: np.ndarray, dia: bool = True) -> None:
-        nd, T, n = D.shape[0] - 1, D.shape[1], lay.n
+        nd, n, T = D.shape[0] - 1, lay.n, D.shape[2]
         self.D, self.lay = D, lay
         self._mean: np.ndarray | None = None
         if dia:
-            self.A = dia_matrix((D[:nd].reshape(nd, T * n), np.arange(-HALF_BAND, HALF_BAND + 1)),
-                                shape=(T * n, T * n))
+            self.A = dia_matrix((D[:nd].reshape(nd, n * T),
+                                 T * np.arange(-HALF_BAND, HALF_BAND + 1)), shape=(n * T, n * T))
 
     def dot(self, x: np.ndarray) -> np.ndarray:
-        """The product at every instant: x (T, n) -> (T, n)."""
+        """The product at every instant, DOF-major: x (n, T), x[:, t] at instant t -> (n, T)."""
         return (self.A @ x.ravel()).reshape(x.shape)
 
     def block(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -85,11 +87,11 @@ class BandRows:
         rows, cols = np.asarray(rows), np.asarray(cols)
         d = cols[None, :] - rows[:, None] + hb
         d = np.where((d >= 0) & (d < nd), d, nd)
-        return np.ascontiguousarray(self.D[d, :, cols[None, :]].transpose(2, 0, 1))
+        return np.ascontiguousarray(self.D[d, cols[None, :]].transpose(2, 0, 1))
 
     def _band_mean(self) -> np.ndarray:
         if self._mean is None:
-            self._mean = self.D[:-1].mean(axis=1)[self.lay.inside]
+            self._mean = self.D[:-1].mean(axis=2)[self.lay.inside]
         return self._mean
 
     def mean(self) -> np.ndarray:
@@ -129,19 +131,19 @@ def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.nda
         bandsC.append(lay.band(basis[el, 4, 1], el))
     XK = np.concatenate([np.ones((T, 1)), coef[:, :, 1:4].reshape(T, 6)], axis=1)
     XC = np.concatenate([np.ones((T, 1)), coef[:, :, 4]], axis=1)
-    DM, DC, DK = (np.empty((nd + 1, T, n)) for _ in range(3))
+    DM, DC, DK = (np.empty((nd + 1, n, T)) for _ in range(3))
     for D, X, bands in ((DK, XK, bandsK), (DC, XC, bandsC)):      # a GEMM a diagonal
-        np.matmul(X, np.array(bands).transpose(1, 0, 2), out=D[:nd])
-    DM[:nd] = lay.band(md.m[free].reshape(-1, 36), free)[:, None, :]
+        np.matmul(np.array(bands).transpose(1, 2, 0), X.T, out=D[:nd])
+    DM[:nd] = lay.band(md.m[free].reshape(-1, 36), free)[:, :, None]
     # the axial forces: in a set of free elements without a shared DOF, column j of the band
     # is one element's (its F(t) times its kG's column): a pass over the band per such set
-    Fz = np.concatenate([F, np.zeros((T, 1))], axis=1)         # owner -1: no element
-    tmp = np.empty((T, n))
+    Fz = np.concatenate([F.T, np.zeros((1, T))])              # owner -1: no element
+    tmp = np.empty((n, T))
     for group in _disjoint_groups(md, free):
         Kg = lay.band(basis[group, 0, 0], group)
-        FE = Fz[:, _column_owner(md, group)]
+        FE = Fz[_column_owner(md, group)]                         # (n, T)
         for d in range(nd):
-            DK[d] += np.multiply(FE, Kg[d], out=tmp)
+            DK[d] += np.multiply(FE, Kg[d][:, None], out=tmp)
     for D in (DM, DC, DK):
         D[nd] = 0.0
     w, a = (x[:, pins, None, None] for x in (w_el, a_el))
@@ -150,7 +152,7 @@ def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.nda
     for D, A in zip((DM, DC, DK), pin_transform(B, md.m[pins], Cl, Kl)):
         for j in range(len(pins)):                   # one element at a time: no repeated slot
             ok = lay.diag[pins[j]] < nd
-            D[lay.diag[pins[j]][ok], :, lay.col[pins[j]][ok]] += A[:, j].reshape(T, 36)[:, ok].T
+            D[lay.diag[pins[j]][ok], lay.col[pins[j]][ok]] += A[:, j].reshape(T, 36)[:, ok].T
     return BandRows(lay, DM, dia=False), BandRows(lay, DC), BandRows(lay, DK)
 
 

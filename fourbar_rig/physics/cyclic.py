@@ -20,8 +20,13 @@ the pin block's stiffness is constant (cyclic_preconditioner.py).  The operator'
 C v + K u at every instant by one block-diagonal DIA product each (band_rows.py); the inertia
 term in the frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus,
 on the pin block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that
-turns): W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)) -- three FFTs of the sequence a
-product, not five, and no band product for M.  Memory: O(N n).
+turns): W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)), no band product for M.
+GMRES itself runs on the spectrum (the DFT over the instants, scaled to an orthogonal map, so
+the iterates are those on the sequences), where the preconditioner is diagonal: a product
+takes three FFTs of the sequence (u and v of the unknown's spectrum, then the spectrum of
+C v + K u), not the five of the same iteration on the sequences (the preconditioner's two
+besides), plus FFTs of the pin block's few rows.  Sequences are stored DOF-major (n, N), so
+the FFTs run along contiguous rows.  Memory: O(N n).
 """
 
 __all__ = ['PeriodicSolution', 'cyclic_steady_state', 'gmres']
@@ -104,52 +109,65 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         Th = ((tf.z[:, None, None] - 1) / (tf.z[:, None, None] - decay[0]))[..., None]
         pin_ve = vl.elements[np.isin(vl.elements, md.pin_el)]           # viscoelastic pins
         B_ve = B[0][:, np.searchsorted(md.pin_el, pin_ve)]              # their pin maps
-    plain = bool(np.all(tf.Tu == 1.0))       # u is the unknown itself (no Newmark Nyquist)
-    Tuva = np.stack([tf.Tu, tf.Tv, tf.Ta], axis=1)[:, :, None]
-    WTa = (tf.Wr * tf.Ta)[:, None]
+    J = N // 2 + 1
+    # GMRES runs on the scaled DFT over the instants: s_j X_j with |s X| = |x| (Parseval; the
+    # mean and, N even, the Nyquist harmonic once, the others twice), an orthogonal change of
+    # variables, so the same iterates as on the sequences; their DC and Nyquist imaginary
+    # parts stay zero (a real sequence's)
+    s = np.full(J, np.sqrt(2.0 / N))
+    s[0] = np.sqrt(1.0 / N)
+    real = [0, J - 1] if N % 2 == 0 else [0]
+    if N % 2 == 0:
+        s[-1] = s[0]
+    TuTv = np.stack([tf.Tu, tf.Tv])[:, None]                              # (2, 1, J)
+    sWTa, sWr = s * tf.Wr * tf.Ta, s * tf.Wr
 
-    def displacements(Y: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u, v) of the unknown's sequence y (N, n) and its transform Y."""
-        if plain:
-            return y, irfft(tf.Tv[:, None] * Y, N, axis=0)
-        u, v = irfft(Tuva[:, :2] * Y[:, None], N, axis=0).swapaxes(0, 1)
+    def displacements(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u, v), DOF-major (n, N), of the unknown's spectrum Y (n, J)."""
+        u, v = irfft(TuTv * Y, N, axis=2)
         return u, v
 
     def history(u: np.ndarray) -> np.ndarray:
         """Viscoelastic internal variables (N, n_h) of the displacements u (N, n)."""
-        s = md.local_displacements(u, B[0])[:, vl.elements]              # (N, n_ve, 6)
-        w = per_element(Wb, s).reshape(N, -1, vl.n_branch, 3)           # (N, n_ve, nb, 3)
+        ql = md.local_displacements(u, B[0])[:, vl.elements]             # (N, n_ve, 6)
+        w = per_element(Wb, ql).reshape(N, -1, vl.n_branch, 3)          # (N, n_ve, nb, 3)
         return irfft(Th * rfft(w, axis=0), N, axis=0).reshape(N, -1)
 
-    def states(y: np.ndarray) -> tuple[np.ndarray, ...]:
-        Y = rfft(y, axis=0)
-        u, v = displacements(Y, y)
-        a = irfft(tf.Ta[:, None] * Y, N, axis=0)
+    def states(Y: np.ndarray) -> tuple[np.ndarray, ...]:
+        u, v, a = irfft(np.stack([tf.Tu, tf.Tv, tf.Ta])[:, None] * Y, N, axis=2).transpose(
+            0, 2, 1)
         return u, v, a, (history(u) if vl.active else np.zeros((N, 0)))
 
-    def residual(y: np.ndarray) -> np.ndarray:
-        Y = rfft(y, axis=0)
-        u, v = displacements(Y, y)
-        q = Cr.dot(v) + Kr.dot(u)
+    def residual(Y: np.ndarray) -> np.ndarray:
+        """s times the spectrum (n, J) of the equations' left-hand side at the unknown Y."""
+        u, v = displacements(Y)
+        q = Cr.dot(v)
+        q += Kr.dot(u)
         if vl.active:
             fe = np.zeros((N, md.n_el, 6))
-            fe[:, vl.elements] = vl.element_history(history(u))
+            fe[:, vl.elements] = vl.element_history(history(u.T))
             fe[:, pin_ve] = np.einsum('teji,tej->tei', B_ve, fe[:, pin_ve])
-            q += md.scatter(fe)
-        G = np.ascontiguousarray((WTa * Y).T)                               # (n, N/2+1)
-        P = (Mbar @ G.view(float)).view(complex).T
-        aS = irfft(tf.Ta[:, None] * Y[:, S], N, axis=0)
-        P[:, S] += tf.Wr[:, None] * rfft(np.einsum('tij,tj->ti', dM, aS), axis=0)
-        return (irfft(P, N, axis=0) + q).ravel()
+            q += md.scatter(fe).T
+        aS = irfft(tf.Ta * Y[S], N, axis=1)                                  # (|S|, N)
+        R = rfft(q, axis=1)
+        R *= s
+        R += (Mbar @ (sWTa * Y).view(float)).view(complex)
+        R[S] += sWr * rfft(np.einsum('tij,jt->it', dM, aS), axis=1)
+        R[:, real] = R[:, real].real
+        return R
 
     precondition = averaged_preconditioner(md, B[0], Mr, Cr, Kr, tf, N, h)
-    w, count = gmres(lambda x: residual(precondition(x)), f.ravel(), tol, max_iterations)
-    y = precondition(w)
-    r = np.max(np.abs(residual(y) - f.ravel())) / np.max(np.abs(f))
+    fs = rfft(np.ascontiguousarray(f.T), axis=1) * s
+    fs[:, real] = fs[:, real].real
+    spectrum = lambda x: x.view(complex).reshape(n, J)
+    w, count = gmres(lambda x: residual(precondition(spectrum(x) / s)).view(float).ravel(),
+                     fs.view(float).ravel(), tol, max_iterations)
+    Y = precondition(spectrum(w) / s)
+    r = np.max(np.abs(irfft(residual(Y) / s, N, axis=1) - f.T)) / np.max(np.abs(f))
     if not r < 1e2 * tol:
         raise SolverError(f'periodic steady state: GMRES reached a residual of {r:.2g} of the '
                           f'load in {count} iterations (near a Floquet multiplier 1?)')
-    X = np.concatenate(states(y), axis=1)
+    X = np.concatenate(states(Y), axis=1)
     return PeriodicSolution(np.concatenate([X, X[:1]]), np.concatenate([F, F[:1]]), count,
                             float(r))
 
@@ -171,7 +189,8 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
         beta = np.linalg.norm(r)
         if beta <= target or total >= max_iterations:
             return x, total
-        V = np.empty((restart + 1, b.size))
+        V = np.empty((min(restart, 24) + 1, b.size))   # grown when needed: not 61 rows of
+        # fresh pages (36 MB at 32 elements a span, above malloc's reuse limit: page faults)
         R = np.zeros((restart, restart))           # the rotated Hessenberg matrix
         cs, sn, g = np.zeros(restart), np.zeros(restart), np.zeros(restart + 1)
         g[0] = beta
@@ -200,6 +219,8 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
             done = abs(g[j + 1]) <= target
             if done or norm == 0.0 or total >= max_iterations:
                 break
+            if j + 1 == len(V):
+                V = np.concatenate([V, np.empty((min(len(V), restart + 1 - len(V)), b.size))])
             V[j + 1] = w / norm
         y = np.linalg.solve(R[:j + 1, :j + 1], g[:j + 1]) if R[j, j] != 0 else \
             np.linalg.lstsq(R[:j + 1, :j + 1], g[:j + 1], rcond=None)[0]

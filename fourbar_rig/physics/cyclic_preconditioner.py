@@ -95,9 +95,11 @@ def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, rest: np.ndarray,
 def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
                             Cr: BandRows, Kr: BandRows, tf: Transfer, N: int, h: float
                             ) -> Callable[[np.ndarray], np.ndarray]:
-    """r (N n,) -> y ~ A^-1 r (N, n) for the cyclic operator A of the model's matrices over one
-    revolution (Mr, Cr, Kr; Bpin (N, 2, 6, 6): the pin elements' maps), as in the module
-    docstring."""
+    """R (n, N/2+1) -> Y ~ rfft(A^-1 r) for the cyclic operator A of the model's matrices over
+    one revolution (Mr, Cr, Kr; Bpin (N, 2, 6, 6): the pin elements' maps), as in the module
+    docstring, on the DFT over the instants (R = rfft(r) of a DOF-major sequence r (n, N),
+    harmonic j in column j): the transform of the pin block's coordinates T(t), which varies
+    over the instants, applied to the pin block's few rows by FFTs of those rows only."""
     n, S = md.n, md.pin_block()[::-1]          # rocker side first: module docstring
     KSS = Kr.block(S, S)
     KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
@@ -134,10 +136,20 @@ def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
     unit = np.where(mag > 0, dg / np.where(mag > 0, mag, 1.0), 1.0)          # dg's phase
     inv = 1.0 / np.where(mag < floor, floor * unit, dg)
 
-    def solve(r: np.ndarray) -> np.ndarray:
-        r = r.reshape(N, n).copy()
-        r[:, S] = np.einsum('tji,tj->ti', T, r[:, S])
-        y = np.fft.irfft(np.fft.rfft(r @ Phi, axis=0) * inv, N, axis=0) @ Phi.T
-        y[:, S] = np.einsum('tij,tj->ti', T, y[:, S])
-        return y
+    PhiS = np.ascontiguousarray(Phi[S].T)                                   # (n, |S|)
+    invT = np.ascontiguousarray(inv.T)                                      # (n, N/2+1)
+    rfft, irfft = np.fft.rfft, np.fft.irfft
+
+    def modal(A: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """A X for real A and complex X (columns: harmonics), one real GEMM on X's floats."""
+        return (A @ np.ascontiguousarray(X).view(float)).view(complex)
+
+    def solve(R: np.ndarray) -> np.ndarray:
+        RS = rfft(np.einsum('tji,jt->it', T, irfft(R[S], N, axis=1)), axis=1)    # T^T r_S
+        Z = modal(Phi.T, R)
+        Z += modal(PhiS, RS - R[S])
+        Z *= invT
+        Y = modal(Phi, Z)
+        Y[S] = rfft(np.einsum('tij,jt->it', T, irfft(Y[S], N, axis=1)), axis=1)  # u_S = T u~_S
+        return Y
     return solve

@@ -21,8 +21,8 @@ def test_products_blocks_and_mean_equal_the_dense_matrices():
     lay = BandLayout(md, T)
     rows = BandRows(lay, lay.elements(Ae))
     D = md.dense(Ae)                                              # (T, n, n)
-    x = rng.standard_normal((T, md.n))
-    assert np.allclose(rows.dot(x), np.einsum('tij,tj->ti', D, x), rtol=0, atol=1e-12)
+    x = rng.standard_normal((md.n, T))                            # DOF-major: x[:, t]
+    assert np.allclose(rows.dot(x), np.einsum('tij,jt->it', D, x), rtol=0, atol=1e-12)
     r, c = np.array([0, 7, md.n - 1, 4]), np.array([2, 3, md.n - 2, 9, 0])
     assert np.allclose(rows.block(r, c), D[:, r][:, :, c], rtol=0, atol=1e-14)
     assert np.allclose(rows.mean_csr().toarray(), D.mean(axis=0), rtol=0, atol=1e-14)
