@@ -4,12 +4,15 @@ The model's DOF numbering gives every assembled matrix half-bandwidth HALF_BAND 
 so the matrix at instant t is stored by its 2 HALF_BAND + 1 diagonals, indexed by column as
 scipy's DIA format does: D[d, j, t] = A_t[j - (d - HALF_BAND), j] (zero where that row is
 outside the matrix), DOF-major with the instants last (so an instant's block of rows and
-columns and the revolution's mean are gathers and a reduction over contiguous rows).  Over a
-sequence of vectors stored DOF-major, x[j, t] (n, T) -- the layout the cyclic steady state
-keeps, whose FFTs over the instants run along contiguous rows -- the T matrices are one matrix
-with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so a product is one DIA
-product (scipy.sparse: a loop in C over contiguous diagonals, no index arrays to read: 30 %
-less time than the same numbers as CSR, measured) on D as it is stored (no copy).
+columns and the revolution's mean are gathers and a reduction over contiguous rows).  On
+sequences of vectors stored the same way, x[j, t] (n, T) -- the layout the cyclic steady
+state keeps, whose FFTs over the instants run along contiguous rows -- the T matrices are one
+matrix with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so a product is one
+DIA product (scipy.sparse: a loop in C over contiguous diagonals, no index arrays to read:
+30 % less time than the same numbers as CSR, measured) on D as it is stored (no copy).  A
+compiled (numba) C v + K u in one pass took 0.38 / 2.1 ms against 0.65 / 3.1-3.6 at 8 / 32
+elements a span, but numba (~0.2 s, ~67 MiB at import) loads only for the nonlinear models
+(test_architecture).
 
 `band_terms` assembles M, C, K of a revolution straight into this storage, without the
 (T, n_el, 6, 6) element arrays of FlexibleFourBar.terms: every element but the two pin
@@ -22,7 +25,7 @@ element's geometric-stiffness band (a sparse product), plus the two pin elements
 (test_band_rows.py) and, at the thesis mesh, a third of its time and memory.
 """
 
-__all__ = ['BandLayout', 'BandRows', 'band_terms']
+__all__ = ['BandLayout', 'BandRows', 'band_terms', 'pair_dot']
 
 import numpy as np
 from scipy.sparse import csr_matrix, dia_matrix
@@ -67,7 +70,7 @@ class BandLayout:
 class BandRows:
     """The diagonals D (ND + 1, n, T) of T instants' matrices (`BandLayout`; D[ND] zero); with
     ``dia``, also the DIA matrix of every instant on DOF-major sequences (on D's first ND rows,
-    no copy) for `dot`."""
+    no copy) for `pair_dot`."""
 
     def __init__(self, lay: BandLayout, D: np.ndarray, dia: bool = True) -> None:
         nd, n, T = D.shape[0] - 1, lay.n, D.shape[2]
@@ -77,10 +80,6 @@ class BandRows:
             self.A = dia_matrix((D[:nd].reshape(nd, n * T),
                                  T * np.arange(-HALF_BAND, HALF_BAND + 1)), shape=(n * T, n * T))
 
-    def dot(self, x: np.ndarray) -> np.ndarray:
-        """The product at every instant, DOF-major: x (n, T), x[:, t] at instant t -> (n, T)."""
-        return (self.A @ x.ravel()).reshape(x.shape)
-
     def block(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Entries (T, len(rows), len(cols)) of the given rows and columns."""
         hb, nd = HALF_BAND, self.lay.nd
@@ -89,30 +88,40 @@ class BandRows:
         d = np.where((d >= 0) & (d < nd), d, nd)
         return np.ascontiguousarray(self.D[d, cols[None, :]].transpose(2, 0, 1))
 
-    def _band_mean(self) -> np.ndarray:
+    def mean_band(self) -> np.ndarray:
+        """The time average as diagonals (ND, n)."""
         if self._mean is None:
-            self._mean = self.D[:-1].mean(axis=2)[self.lay.inside]
+            self._mean = self.D[:-1].mean(axis=2)
         return self._mean
 
     def mean(self) -> np.ndarray:
         """The time average, dense (n, n) (a new array each call)."""
         out = np.zeros((self.lay.n, self.lay.n))
-        out[self.lay.dense_rc] = self._band_mean()
+        out[self.lay.dense_rc] = self.mean_band()[self.lay.inside]
         return out
 
     def mean_csr(self) -> csr_matrix:
         """The time average, as one (n, n) CSR matrix."""
         n = self.lay.n
-        return csr_matrix((self._band_mean(), self.lay.dense_rc), shape=(n, n))
+        return csr_matrix((self.mean_band()[self.lay.inside], self.lay.dense_rc), shape=(n, n))
+
+
+def pair_dot(Cr: BandRows, v: np.ndarray, Kr: BandRows, u: np.ndarray) -> np.ndarray:
+    """C_t v_t + K_t u_t at every instant, DOF-major sequences v, u (n, T) -> (n, T): one DIA
+    product each (scipy.sparse: a loop in C over contiguous diagonals, no index arrays)."""
+    return (Cr.A @ v.ravel() + Kr.A @ u.ravel()).reshape(u.shape)
 
 
 def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.ndarray,
                B: tuple[np.ndarray, np.ndarray, np.ndarray],
-               k_scale: np.ndarray | None = None) -> tuple[BandRows, BandRows, BandRows]:
-    """BandRows of M, C, K (the first without DIA) at the T instants of the rigid state
+               k_scale: np.ndarray | None = None, out: np.ndarray | None = None
+               ) -> tuple[BandRows, BandRows, BandRows]:
+    """BandRows of M, C, K at the T instants of the rigid state
     ``st`` with axial forces F (T, n_el) [N] and the pin elements' maps B (pin_element_maps):
     FlexibleFourBar.terms' matrices, assembled as in the module docstring.  k_scale (n_el,):
-    a constant factor on each element's material stiffness (viscoelastic relaxed modulus)."""
+    a constant factor on each element's material stiffness (viscoelastic relaxed modulus);
+    out: an array (3, ND + 1, n, T) to hold the three, overwritten (e.g. one kept from a
+    previous revolution of the same size)."""
     T, n, nd = F.shape[0], lay.n, lay.nd
     pins = md.pin_el
     free = np.setdiff1d(np.arange(md.n_el), pins)             # B = I: constant frames
@@ -131,9 +140,10 @@ def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.nda
         bandsC.append(lay.band(basis[el, 4, 1], el))
     XK = np.concatenate([np.ones((T, 1)), coef[:, :, 1:4].reshape(T, 6)], axis=1)
     XC = np.concatenate([np.ones((T, 1)), coef[:, :, 4]], axis=1)
-    DM, DC, DK = (np.empty((nd + 1, n, T)) for _ in range(3))
-    for D, X, bands in ((DK, XK, bandsK), (DC, XC, bandsC)):      # a GEMM a diagonal
-        np.matmul(np.array(bands).transpose(1, 2, 0), X.T, out=D[:nd])
+    DM, DC, DK = np.empty((3, nd + 1, n, T)) if out is None else out
+    for D, X, bands in ((DK, XK, bandsK), (DC, XC, bandsC)):      # one GEMM (ND n, c) (c, T)
+        Bc = np.ascontiguousarray(np.array(bands).transpose(1, 2, 0)).reshape(nd * n, -1)
+        np.matmul(Bc, X.T, out=D[:nd].reshape(nd * n, T))
     DM[:nd] = lay.band(md.m[free].reshape(-1, 36), free)[:, :, None]
     # the axial forces: in a set of free elements without a shared DOF, column j of the band
     # is one element's (its F(t) times its kG's column): a pass over the band per such set

@@ -17,10 +17,10 @@ a instead (u and v have none there).
 
 GMRES solves it, right-preconditioned by the revolution-averaged system in coordinates where
 the pin block's stiffness is constant (cyclic_preconditioner.py).  The operator's products:
-C v + K u at every instant by one block-diagonal DIA product each (band_rows.py); the inertia
-term in the frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus,
-on the pin block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that
-turns): W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)), no band product for M.
+C v + K u at every instant by one DIA product each (band_rows.pair_dot); the inertia term in
+the frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus, on the
+pin block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that turns):
+W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)), no band product for M over the instants.
 GMRES itself runs on the spectrum (the DFT over the instants, scaled to an orthogonal map, so
 the iterates are those on the sequences), where the preconditioner is diagonal: a product
 takes three FFTs of the sequence (u and v of the unknown's spectrum, then the spectrum of
@@ -29,7 +29,7 @@ besides), plus FFTs of the pin block's few rows.  Sequences are stored DOF-major
 the FFTs run along contiguous rows.  Memory: O(N n).
 """
 
-__all__ = ['PeriodicSolution', 'cyclic_steady_state', 'gmres']
+__all__ = ['PeriodicSolution', 'Workspace', 'cyclic_steady_state', 'gmres']
 
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -39,8 +39,9 @@ from threadpoolctl import ThreadpoolController  # type: ignore[import-untyped]
 
 from fourbar_rig.errors import SolverError
 from fourbar_rig.physics.assembly import per_element
-from fourbar_rig.physics.band_rows import BandLayout, band_terms
-from fourbar_rig.physics.cyclic_preconditioner import averaged_preconditioner, transfer
+from fourbar_rig.physics.band_rows import BandLayout, band_terms, pair_dot
+from fourbar_rig.physics.cyclic_preconditioner import (averaged_preconditioner,
+                                                        instant_products, transfer)
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 from fourbar_rig.physics.newmark import axial_forces_for
 from fourbar_rig.physics.step_algebra import Scheme
@@ -57,16 +58,38 @@ class PeriodicSolution:
     residual: float
 
 
+class Workspace:
+    """The largest arrays of a steady state, for the next one of the same model (a
+    Simulation's other speeds): the band matrices of the revolution (3 (2 HALF_BAND + 2) n N
+    floats) and the GMRES basis (25 vectors of n (N + 2)), 36 MB at 32 elements a span.  Fresh
+    arrays of that size are new pages every solve (glibc maps and zeroes them: 1000-5000 page
+    faults a steady state, measured); a step count of another size replaces them."""
+
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """An uninitialised float array of ``shape``, the one kept under ``name`` if it fits."""
+        a = self.arrays.get(name)
+        if a is None or a.shape != shape:
+            self.arrays[name] = a = np.empty(shape)
+        return a
+
+
 def cyclic_steady_state(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
                           crank: Callable[[Any], tuple[Any, Any, Any]],
                           axial_force: str = 'quasistatic', tol: float = 1e-10,
-                          max_iterations: int = 150) -> PeriodicSolution:
+                          max_iterations: int = 150,
+                          workspace: Workspace | None = None) -> PeriodicSolution:
     """The periodic response of N steps over one ``period`` [s] of the crank motion ``crank``
     (t -> (theta2, omega2, alpha2), periodic), as in the module docstring.  On one BLAS thread:
     the products are small (threads only cost here) and the result is then the same to the
-    bit whatever the process's thread count (a recorded run and its offline bag compare equal)."""
+    bit whatever the process's thread count (a recorded run and its offline bag compare equal).
+    workspace: arrays kept from a previous steady state of the same model (`Workspace`), or
+    None for fresh ones."""
     with _one_blas_thread():
-        return _solve(md, sc, period, N, crank, axial_force, tol, max_iterations)
+        return _solve(md, sc, period, N, crank, axial_force, tol, max_iterations,
+                      workspace or Workspace())
 
 
 _blas: ThreadpoolController | None = None
@@ -85,7 +108,7 @@ def _one_blas_thread() -> Any:
 
 def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
            crank: Callable[[Any], tuple[Any, Any, Any]], axial_force: str, tol: float,
-           max_iterations: int) -> PeriodicSolution:
+           max_iterations: int, work: Workspace) -> PeriodicSolution:
     h = period / N
     t = np.arange(N) * h
     st = md.rigid(*crank(t))
@@ -97,9 +120,10 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     n, S = md.n, md.pin_block()
     tf = transfer(sc, N, h)
     lay = BandLayout(md, N)
-    Mr, Cr, Kr = band_terms(md, lay, st, F, B, vl.k_scales() if vl.active else None)
+    Mr, Cr, Kr = band_terms(md, lay, st, F, B, vl.k_scales() if vl.active else None,
+                            work.get('bands', (3, lay.nd + 1, n, N)))
     Mbar = Mr.mean_csr()
-    dM = Mr.block(S, S) - Mr.mean()[np.ix_(S, S)]                       # (N, |S|, |S|)
+    dM = np.ascontiguousarray((Mr.block(S, S) - Mr.mean()[np.ix_(S, S)]).transpose(1, 2, 0))
     rfft, irfft = np.fft.rfft, np.fft.irfft
     if vl.active:
         decay, gain = vl.factors(np.array([h]))
@@ -122,11 +146,6 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     TuTv = np.stack([tf.Tu, tf.Tv])[:, None]                              # (2, 1, J)
     sWTa, sWr = s * tf.Wr * tf.Ta, s * tf.Wr
 
-    def displacements(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u, v), DOF-major (n, N), of the unknown's spectrum Y (n, J)."""
-        u, v = irfft(TuTv * Y, N, axis=2)
-        return u, v
-
     def history(u: np.ndarray) -> np.ndarray:
         """Viscoelastic internal variables (N, n_h) of the displacements u (N, n)."""
         ql = md.local_displacements(u, B[0])[:, vl.elements]             # (N, n_ve, 6)
@@ -139,30 +158,38 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         return u, v, a, (history(u) if vl.active else np.zeros((N, 0)))
 
     def residual(Y: np.ndarray) -> np.ndarray:
-        """s times the spectrum (n, J) of the equations' left-hand side at the unknown Y."""
-        u, v = displacements(Y)
-        q = Cr.dot(v)
-        q += Kr.dot(u)
+        """s times the spectrum (n, J) of the equations' left-hand side at the unknown Y: u, v
+        and the pin block's a by one inverse FFT, C v + K u and dM_SS a_S by one FFT."""
+        uva = np.empty((2 * n + len(S), J), complex)
+        np.multiply(TuTv, Y, out=uva[:2 * n].reshape(2, n, J))
+        np.multiply(tf.Ta, Y[S], out=uva[2 * n:])
+        x = irfft(uva, N, axis=1)
+        u, v, aS = x[:n], x[n:2 * n], x[2 * n:]
+        q = np.empty((n + len(S), N))
+        q[:n] = pair_dot(Cr, v, Kr, u)
         if vl.active:
             fe = np.zeros((N, md.n_el, 6))
             fe[:, vl.elements] = vl.element_history(history(u.T))
             fe[:, pin_ve] = np.einsum('teji,tej->tei', B_ve, fe[:, pin_ve])
-            q += md.scatter(fe).T
-        aS = irfft(tf.Ta * Y[S], N, axis=1)                                  # (|S|, N)
-        R = rfft(q, axis=1)
+            q[:n] += md.scatter(fe).T
+        q[n:] = instant_products(dM, aS)
+        Q = rfft(q, axis=1)
+        R = Q[:n]
         R *= s
         R += (Mbar @ (sWTa * Y).view(float)).view(complex)
-        R[S] += sWr * rfft(np.einsum('tij,jt->it', dM, aS), axis=1)
+        R[S] += sWr * Q[n:]
         R[:, real] = R[:, real].real
         return R
 
     precondition = averaged_preconditioner(md, B[0], Mr, Cr, Kr, tf, N, h)
     fs = rfft(np.ascontiguousarray(f.T), axis=1) * s
     fs[:, real] = fs[:, real].real
-    spectrum = lambda x: x.view(complex).reshape(n, J)
-    w, count = gmres(lambda x: residual(precondition(spectrum(x) / s)).view(float).ravel(),
-                     fs.view(float).ravel(), tol, max_iterations)
-    Y = precondition(spectrum(w) / s)
+    unscale = 1.0 / s
+    spectrum = lambda x: x.view(complex).reshape(n, J) * unscale
+    w, count = gmres(lambda x: residual(precondition(spectrum(x))).view(float).ravel(),
+                     fs.view(float).ravel(), tol, max_iterations,
+                     basis=work.get('basis', (25, 2 * n * J)))
+    Y = precondition(spectrum(w))
     r = np.max(np.abs(irfft(residual(Y) / s, N, axis=1) - f.T)) / np.max(np.abs(f))
     if not r < 1e2 * tol:
         raise SolverError(f'periodic steady state: GMRES reached a residual of {r:.2g} of the '
@@ -173,7 +200,8 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
 
 
 def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
-          max_iterations: int, restart: int = 60) -> tuple[np.ndarray, int]:
+          max_iterations: int, restart: int = 60,
+          basis: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """x with |apply(x) - b| <= tol |b| (2-norm) by restarted GMRES (Saad & Schultz 1986;
     Arnoldi by classical Gram-Schmidt, repeated when it cancels (Kahan's "twice is enough"):
     when the projection leaves less than 5 % of the vector's norm -- its rounding, ~eps of the
@@ -182,14 +210,16 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
     6-25 % of the norm (thesis to 32 elements a span), for no change in the iterations;
     the Hessenberg least-squares problem by Givens rotations updated a column at a time, its
     residual the last entry of the rotated right-hand side: Saad 2003, sec. 6.5.3), and the
-    number of products taken."""
+    number of products taken.  basis: an array (rows, b.size) for the Krylov basis (grown
+    when more rows are needed), overwritten."""
     x, total, target = np.zeros_like(b), 0, tol * np.linalg.norm(b)
     while True:
         r = b - apply(x) if total else b.copy()
         beta = np.linalg.norm(r)
         if beta <= target or total >= max_iterations:
             return x, total
-        V = np.empty((min(restart, 24) + 1, b.size))   # grown when needed: not 61 rows of
+        V = basis if basis is not None and basis.shape[1] == b.size else \
+            np.empty((min(restart, 24) + 1, b.size))   # grown when needed: not 61 rows of
         # fresh pages (36 MB at 32 elements a span, above malloc's reuse limit: page faults)
         R = np.zeros((restart, restart))           # the rotated Hessenberg matrix
         cs, sn, g = np.zeros(restart), np.zeros(restart), np.zeros(restart + 1)

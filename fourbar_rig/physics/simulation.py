@@ -29,7 +29,7 @@ import numpy as np
 from fourbar_rig.config import RigConfig
 from fourbar_rig.errors import ConfigError, SolverError
 from fourbar_rig.physics.banded import BandedRevolution
-from fourbar_rig.physics.cyclic import cyclic_steady_state
+from fourbar_rig.physics.cyclic import Workspace, cyclic_steady_state
 from fourbar_rig.physics.result import SimulationResult
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 from fourbar_rig.physics.modes import natural_frequencies
@@ -58,6 +58,7 @@ class Simulation:
         self.progress = progress
         self._maps: dict[Any, Any] = {}      # speed (and kind) -> cached maps
         self._resolved: set[float] = set()
+        self._cyclic = Workspace()           # the cyclic solve's arrays, for this model's speeds
 
     def check_validity(self, rpm: float) -> None:
         """Refuse (ValidityError) or warn a time step too coarse for the lowest mode at
@@ -317,7 +318,8 @@ class Simulation:
             if key not in self._maps:            # warm: this speed's result, as computed
                 try:
                     sol = cyclic_steady_state(self.model, self.scheme, period, N,
-                                              self.constant_speed(w), self._linear_axial())
+                                              self.constant_speed(w), self._linear_axial(),
+                                              workspace=self._cyclic)
                 except SolverError:
                     if not self._fits(rpm):
                         raise

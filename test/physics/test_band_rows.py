@@ -9,11 +9,12 @@ import pytest
 
 from fourbar_rig.config import load_config, parse_config
 from fourbar_rig.physics.assembly import per_element
-from fourbar_rig.physics.band_rows import BandLayout, BandRows, band_terms
+from fourbar_rig.physics.band_rows import BandLayout, BandRows, band_terms, pair_dot
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
 
 def test_products_blocks_and_mean_equal_the_dense_matrices():
+    """Also C v + K u at every instant of two of them (pair_dot)."""
     md = FlexibleFourBar(load_config('steel_342rpm'), elements=3)
     rng = np.random.default_rng(3)
     T = 4
@@ -22,11 +23,15 @@ def test_products_blocks_and_mean_equal_the_dense_matrices():
     rows = BandRows(lay, lay.elements(Ae))
     D = md.dense(Ae)                                              # (T, n, n)
     x = rng.standard_normal((md.n, T))                            # DOF-major: x[:, t]
-    assert np.allclose(rows.dot(x), np.einsum('tij,jt->it', D, x), rtol=0, atol=1e-12)
     r, c = np.array([0, 7, md.n - 1, 4]), np.array([2, 3, md.n - 2, 9, 0])
     assert np.allclose(rows.block(r, c), D[:, r][:, :, c], rtol=0, atol=1e-14)
     assert np.allclose(rows.mean_csr().toarray(), D.mean(axis=0), rtol=0, atol=1e-14)
     assert np.allclose(rows.mean(), D.mean(axis=0), rtol=0, atol=1e-14)
+    Ae2 = rng.standard_normal((T, md.n_el, 6, 6))
+    other, D2 = BandRows(lay, lay.elements(Ae2)), md.dense(Ae2)
+    u = rng.standard_normal((md.n, T))
+    want = np.einsum('tij,jt->it', D, x) + np.einsum('tij,jt->it', D2, u)
+    assert np.allclose(pair_dot(rows, x, other, u), want, rtol=0, atol=1e-12)
 
 
 def _variant(kind):
