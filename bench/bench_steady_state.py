@@ -17,7 +17,28 @@ SLS and 8 elements, one run each (CI).  `--phases`: also where a cold steady sta
 phase by phase (each phase's own time, the best run).  Run with OPENBLAS_NUM_THREADS=1 for
 one-core figures.
 
-Measured 2026-12-16 10:30-11:15 UTC (the 2-core machine shared with other sessions' work, load
+Measured 2026-12-16 14:07-14:10 UTC (the 2-core machine shared with other sessions' work, load
+0.6-2.6: the same code's cold figure moved by up to 40 % between runs), alternating main and
+this code, two runs each, cold ms main / this: thesis 96.4-100.4 / 73.3-93.2, SLS 97.8-121.0 /
+88.0-127.8, 8 elements 99.0-143.2 / 84.6-117.5, 16 elements 152.5-156.1 / 138.9-141.7,
+32 elements 318.8-336.6 / 283.7-316.7 (11 / 12 / 12 / 13 / 15 iterations, unchanged); strain
+diff <= 4.9e-10 of p-p as before (the solutions moved by <= 1.7e-11 of the p-p against
+main's); 202-250 B a step and state number (262-334 before).  The steadier figure, one process
+alternating the two (main imported as a renamed package, 15 rounds of cold steady states, load
+0.8 / 2.5), CPU ms min / median: thesis 62.1 / 72.6 -> 57.8 / 66.7 and 59.4 / 73.1 -> 55.0 /
+64.2, 8 elements 86.5 / 92.3 -> 81.5 / 97.5 and 81.1 / 98.6 -> 76.5 / 92.7, 32 elements
+306.7 / 323.2 -> 274.6 / 292.8 and 282.0 / 326.3 -> 263.5 / 297.9 (paired median ratio 0.93
+/ 0.94 / 0.89-0.91).  What changed: GMRES on the scaled spectrum (3 FFTs of the sequence a
+product, not 5), the sequences and band matrices DOF-major (FFTs along contiguous rows), the
+pin block's a and dM a joined to the big FFTs, its 10 x 10 products on instants-last matrices,
+the frame bands as one GEMM, the solve's big arrays kept for the Simulation's other speeds.
+Measured and not kept: numba kernels (C v + K u in one pass, the weighted mean-mass product,
+the axial band terms, a page-fault-free workspace kept between Simulations): paired ratio to
+main 0.84 / 0.79 / 0.78, but numba would load with the linear steady state (a fresh process:
+import +0.3 s, first steady state +0.45 s from numba's cache, max RSS 74 -> 176-200 MiB),
+which test_architecture keeps to the nonlinear models, and "cold" is a fresh Simulation.
+
+Earlier, 2026-12-16 10:30-11:15 UTC (the 2-core machine shared with other sessions' work, load
 0.6-2.2, and slower than at 09:00: today's method took 185-210 ms on the thesis mesh against
 94 ms then), cold this code / the previous commit's cyclic solve (main at 927ae8b and 1edb863,
 its bench run just before, load 0.4-0.8) / today's method, ms: thesis 58-65 / 67-71 / 185-211
