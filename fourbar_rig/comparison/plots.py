@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from fourbar_rig.comparison.raster_axes import (Canvas, Panel, data_limits, nice_ticks,
-                                                 tick_labels, PT)
+from fourbar_rig.comparison.raster_axes import (DASHED, PT, Canvas, Key, Panel, data_limits,
+                                                 nice_ticks, tick_labels)
 from fourbar_rig.comparison.state import LINKS
 from fourbar_rig.comparison.summary import fmt
 
@@ -65,14 +65,14 @@ def overlay_image(report: dict[str, Any]) -> Image.Image:
         canvas.hline(panel, 0.0, (0, 0, 0), 0.5)
         if measured:
             n = report['revolutions']['per_link'][link]
-            entries.append((f'measured, average of {n} revolutions', MEASURED, 'line'))
+            entries.append((f'measured, average of {n} revolutions', MEASURED, Key.LINE))
             if std is not None and np.any(np.isfinite(std)):
-                entries.append(('measured ±1σ', MEASURED, 'patch'))
+                entries.append(('measured ±1σ', MEASURED, Key.PATCH))
             canvas.line(panel, deg, mean, MEASURED)
             points.append(panel.px(deg, mean))
         if ref is not None and np.any(np.isfinite(ref)):
-            canvas.line(panel, deg, ref, SIMULATED, dashes_pt=(3.7 * 1.5, 1.6 * 1.5))
-            entries.append(('simulated', SIMULATED, 'dashed'))
+            canvas.line(panel, deg, ref, SIMULATED, dashes_pt=DASHED)
+            entries.append(('simulated', SIMULATED, Key.DASHED))
             points.append(panel.px(deg, ref))
         drawn[link] = [entries, points]
     canvas.finish()

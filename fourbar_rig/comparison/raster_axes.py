@@ -17,12 +17,13 @@ for graph labels", Graphics Gems, 1990, as matplotlib's MaxNLocator); limits: th
 with a 5 % margin (matplotlib's autoscale margin).
 """
 
-__all__ = ['Panel', 'Canvas', 'nice_ticks', 'tick_labels', 'data_limits', 'PT']
+__all__ = ['Panel', 'Canvas', 'Key', 'nice_ticks', 'tick_labels', 'data_limits', 'PT', 'DASHED']
 
 import importlib.util
 import math
 import os
 from dataclasses import dataclass
+from enum import Enum
 from functools import lru_cache
 
 import numpy as np
@@ -31,7 +32,15 @@ from PIL import Image, ImageDraw, ImageFont
 PT = 100.0 / 72.0                 # px per point at 100 dpi
 SUPERSAMPLE = 2
 GRID = (231, 231, 231)       # matplotlib's grid colour #b0b0b0 at alpha 0.3 on white
+DASHED = (3.7 * 1.5, 1.6 * 1.5)  # matplotlib's '--' at a 1.5 pt line: (on, off) [pt]
 Colour = tuple[int, int, int]
+
+
+class Key(Enum):
+    """How a legend entry shows its series."""
+    LINE = 'line'
+    DASHED = 'dashed'
+    PATCH = 'patch'
 
 
 def nice_ticks(lo: float, hi: float, max_ticks: int = 8) -> np.ndarray:
@@ -206,11 +215,11 @@ class Canvas:
         self.image.paste((0, 0, 0), (round(xy[0] - strip.width / 2),
                                      round(xy[1] - strip.height / 2)), strip)
 
-    def legend(self, panel: Panel, entries: list[tuple[str, Colour, str]],
+    def legend(self, panel: Panel, entries: list[tuple[str, Colour, Key]],
                avoid: list[np.ndarray]) -> None:
         """A framed legend in the panel corner with the fewest of the ``avoid`` pixel points
         ((k, 2) arrays, final size) under it (matplotlib's 'best', on the four corners).
-        entries: (label, colour, 'line' | 'dashed' | 'patch')."""
+        entries: (label, colour, Key)."""
         f, pad, sample = font(8), 0.4 * 8 * PT, 2.0 * 8 * PT
         rows = [f.getbbox(label) for label, _, _ in entries]
         height = max(b[3] - b[1] for b in rows) + 4
@@ -233,12 +242,13 @@ class Canvas:
         for i, (label, colour, style) in enumerate(entries):
             v = y0 + pad + height * (i + 0.5)
             a, b = x0 + pad, x0 + pad + sample
-            if style == 'patch':
+            if style is Key.PATCH:
                 fill = tuple(round(255 - 0.25 * (255 - c)) for c in colour)
                 d.rectangle([a, v - 0.35 * height, b, v + 0.35 * height], fill=fill)
-            elif style == 'dashed':
-                for s in np.arange(a, b, 7.7 + 3.3):
-                    d.line([(s, v), (min(s + 7.7, b), v)], colour, 2)
+            elif style is Key.DASHED:
+                on, off = (x * PT for x in DASHED)
+                for s in np.arange(a, b, on + off):
+                    d.line([(s, v), (min(s + on, b), v)], colour, 2)
             else:
                 d.line([(a, v), (b, v)], colour, 2)
             d.text((b + pad, v), label, 'black', f, anchor='lm')
