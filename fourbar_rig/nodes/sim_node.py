@@ -143,11 +143,12 @@ class SimNode(Node):
         if p.publish_clock:
             self._pub['clock'] = pub(Clock, self.topics['clock'], qos(10))
         self._ser = checked_serializer(self.decimation, self._pub)
+        self._per_sample = [k for k in PER_SAMPLE if k in self._pub]    # this run's, fixed
         self._wall0, self._waiting = None, False
         self._end_wall: float | None = None    # when the last sample went out (duration_s)
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
                        'longest_tick_s': 0.0, 'publish_errors': 0,
-                       'unsubscribed': dict.fromkeys(self._per_sample_topics(), 0)}
+                       'unsubscribed': dict.fromkeys(self._per_sample, 0)}
         self._last_publish_error = ''
         self._send_lock = threading.Lock()
         # paced: computed one block ahead, released in groups by the pacer thread
@@ -221,7 +222,7 @@ class SimNode(Node):
             return
         if self._wall0 is None:
             want = self.params.wait_for_subscribers
-            per_sample = self._per_sample_topics()
+            per_sample = self._per_sample
             if want and min(self._pub[k].get_subscription_count() for k in per_sample) < want:
                 if not self._waiting:
                     self._waiting = True
@@ -300,14 +301,11 @@ class SimNode(Node):
         with pub.handle:
             self._send(name, getattr(pub.handle, 'publish_raw', pub.publish), items)
 
-    def _per_sample_topics(self) -> list[str]:
-        return [k for k in PER_SAMPLE if k in self._pub]
-
     def _subscribed(self, n: int) -> list[str]:
         """The per-sample topics with a subscriber now; the others' ``n`` samples are counted
         as unsent (module docstring)."""
         out = []
-        for name in self._per_sample_topics():
+        for name in self._per_sample:
             if self._pub[name].get_subscription_count() > 0:
                 out.append(name)
             else:
