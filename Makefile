@@ -22,7 +22,7 @@ $(VENV)/.installed: $(VENV)/.deps setup.py setup.cfg package.xml $(shell find fo
 	rm -rf build *.egg-info   # a stale build/lib would put removed modules into the wheel
 	$(VENV)/bin/pip uninstall -q -y fourbar_rig 2>/dev/null || true
 	$(VENV)/bin/pip install -q --no-deps .
-	$(VENV)/bin/python setup.py -q build_ext --inplace   # the C DTW kernel for the source tree
+	$(VENV)/bin/python setup.py -q build_ext --inplace   # the C kernels for the source tree
 	rm -rf build *.egg-info
 	touch $@
 

@@ -16,11 +16,14 @@ sys.path, not the interpreter), and colcon runs ``<its python> setup.py install`
 a rewritten copy, never written through into the source).  A path with blanks or longer than
 the kernel's shebang limit gets pip's /bin/sh trampoline instead.
 
-One C extension, ``fourbar_rig.comparison.dtw_kernel`` (the ISO/TS 18571 banded DTW recursion,
-see ``fourbar_rig/comparison/dtw.py`` for why it is compiled): built by ``pip install .`` and
-by colcon like any setuptools extension (gcc and the Python headers), without floating-point
-contraction so that its sums are the IEEE operations the recursion names on every CPU.
-``make install`` also builds it in place, for the tests and benchmarks that run the source tree.
+Two C extensions, ``fourbar_rig.comparison.dtw_kernel`` (the ISO/TS 18571 banded DTW
+recursion, see ``fourbar_rig/comparison/dtw.py`` for why it is compiled) and
+``fourbar_rig.physics.band_kernel`` (the steady state's band matrix product, see
+``fourbar_rig/physics/band_rows.py``): built by ``pip install .`` and by colcon like any
+setuptools extension (gcc and the Python headers, no NumPy headers: they read buffers),
+without floating-point contraction so that their sums are the IEEE operations they name on
+every CPU.  ``make install`` also builds them in place, for the tests and benchmarks that run
+the source tree.
 """
 import os
 import sys
@@ -80,7 +83,10 @@ setup(
     ],
     ext_modules=[Extension('fourbar_rig.comparison.dtw_kernel',
                            ['fourbar_rig/comparison/dtw_kernel.c'],
-                           extra_compile_args=['-O2', '-ffp-contract=off'])],
+                           extra_compile_args=['-O2', '-ffp-contract=off']),
+                 Extension('fourbar_rig.physics.band_kernel',
+                           ['fourbar_rig/physics/band_kernel.c'],
+                           extra_compile_args=['-O3', '-ffp-contract=off'])],
     cmdclass={'install_data': InstallDataWithInterpreter},
     install_requires=['setuptools'],
     zip_safe=False,

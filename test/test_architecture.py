@@ -5,8 +5,10 @@
   command line (a front end beside them, not beneath them);
 * the import graph of the package's modules has no cycle, and every import of another
   fourbar_rig module stands at the top of its module (no late imports hiding the graph), except
-  the command line's, which imports a subcommand's heavy machinery only when it runs, and the
-  numba-compiled co-rotational kernels (``LAZY``), imported when a nonlinear model first runs;
+  the command line's, which imports a subcommand's heavy machinery only when it runs, the
+  numba-compiled co-rotational kernels (``LAZY``), imported when a nonlinear model first runs,
+  and the banded revolution (SciPy's band LU), imported when a mesh too large for dense maps
+  steps one;
 * no module imports another module's private names;
 * no computational module imports a drawing library: plots live in ``plots.py`` modules and
   return a figure (matplotlib) or an image (the comparison's overlay, Pillow, drawn by
@@ -22,8 +24,10 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parent.parent / 'fourbar_rig'
 ALL = sorted(PKG.rglob('*.py'))
 CORE = [p for p in ALL if 'nodes' not in p.relative_to(PKG).parts]
-# the one late import outside the CLI, with its reason: numba costs ~0.2 s and ~67 MiB at import
-LAZY = {('physics/nonlinear.py', 'fourbar_rig.physics'): {'corotational', 'nonlinear_kernels'}}
+# the late imports outside the CLI, with their reasons: numba costs ~0.2 s and ~67 MiB at
+# import; SciPy (the band LU of the banded revolution) ~0.3 s, and the steady state needs none
+LAZY = {('physics/nonlinear.py', 'fourbar_rig.physics'): {'corotational', 'nonlinear_kernels'},
+        ('physics/simulation.py', 'fourbar_rig.physics'): {'banded'}}
 ROS = ('rclpy', 'rosidl_runtime_py', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs', 'builtin_interfaces')
 
 

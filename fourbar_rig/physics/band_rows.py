@@ -7,12 +7,14 @@ outside the matrix), DOF-major with the instants last (so an instant's block of 
 columns and the revolution's mean are gathers and a reduction over contiguous rows).  On
 sequences of vectors stored the same way, x[j, t] (n, T) -- the layout the cyclic steady
 state keeps, whose FFTs over the instants run along contiguous rows -- the T matrices are one
-matrix with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so a product is one
-DIA product (scipy.sparse: a loop in C over contiguous diagonals, no index arrays to read:
-30 % less time than the same numbers as CSR, measured) on D as it is stored (no copy).  A
-compiled (numba) C v + K u in one pass took 0.38 / 2.1 ms against 0.65 / 3.1-3.6 at 8 / 32
-elements a span, but numba (~0.2 s, ~67 MiB at import) loads only for the nonlinear models
-(test_architecture).
+band matrix with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so a product is
+one pass of a compiled loop (``band_kernel.c`` beside this module, built at installation) over
+D as it is stored, no copy and no index arrays.  Why compiled: the steady state needs no
+SciPy then (its import, ~0.3 s a fresh process, was a fifth of a `fourbar-rig compare`'s
+budget, issue 11), and the loop is faster than the scipy.sparse DIA product it replaced
+(bench/bench_steady_state.py); numba (~0.2 s, ~67 MiB at import) loads only for the nonlinear
+models (test_architecture).  The mean matrix times a spectrum is the same loop on the mean's
+diagonals (ND, n).
 
 `band_terms` assembles M, C, K of a revolution straight into this storage, without the
 (T, n_el, 6, 6) element arrays of FlexibleFourBar.terms: every element but the two pin
@@ -28,8 +30,8 @@ element's geometric-stiffness band (a sparse product), plus the two pin elements
 __all__ = ['BandLayout', 'BandRows', 'band_terms', 'pair_dot']
 
 import numpy as np
-from scipy.sparse import csr_matrix, dia_matrix
 
+from fourbar_rig.physics.band_kernel import band_dot
 from fourbar_rig.physics.kinematics import LinkageState
 from fourbar_rig.physics.linkage_fe import (HALF_BAND, FlexibleFourBar, frame_basis,
                                             frame_coefficients, frame_matrices, pin_transform)
@@ -68,17 +70,11 @@ class BandLayout:
 
 
 class BandRows:
-    """The diagonals D (ND + 1, n, T) of T instants' matrices (`BandLayout`; D[ND] zero); with
-    ``dia``, also the DIA matrix of every instant on DOF-major sequences (on D's first ND rows,
-    no copy) for `pair_dot`."""
+    """The diagonals D (ND + 1, n, T) of T instants' matrices (`BandLayout`; D[ND] zero)."""
 
-    def __init__(self, lay: BandLayout, D: np.ndarray, dia: bool = True) -> None:
-        nd, n, T = D.shape[0] - 1, lay.n, D.shape[2]
+    def __init__(self, lay: BandLayout, D: np.ndarray) -> None:
         self.D, self.lay = D, lay
         self._mean: np.ndarray | None = None
-        if dia:
-            self.A = dia_matrix((D[:nd].reshape(nd, n * T),
-                                 T * np.arange(-HALF_BAND, HALF_BAND + 1)), shape=(n * T, n * T))
 
     def block(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Entries (T, len(rows), len(cols)) of the given rows and columns."""
@@ -100,16 +96,21 @@ class BandRows:
         out[self.lay.dense_rc] = self.mean_band()[self.lay.inside]
         return out
 
-    def mean_csr(self) -> csr_matrix:
-        """The time average, as one (n, n) CSR matrix."""
-        n = self.lay.n
-        return csr_matrix((self.mean_band()[self.lay.inside], self.lay.dense_rc), shape=(n, n))
+    def mean_dot(self, x: np.ndarray) -> np.ndarray:
+        """The time average times x (n, m) float64, C-contiguous -> (n, m)."""
+        y = np.empty_like(x)
+        band_dot(self.mean_band(), x, y, False)
+        return y
 
 
-def pair_dot(Cr: BandRows, v: np.ndarray, Kr: BandRows, u: np.ndarray) -> np.ndarray:
-    """C_t v_t + K_t u_t at every instant, DOF-major sequences v, u (n, T) -> (n, T): one DIA
-    product each (scipy.sparse: a loop in C over contiguous diagonals, no index arrays)."""
-    return (Cr.A @ v.ravel() + Kr.A @ u.ravel()).reshape(u.shape)
+def pair_dot(Cr: BandRows, v: np.ndarray, Kr: BandRows, u: np.ndarray,
+             out: np.ndarray) -> np.ndarray:
+    """C_t v_t + K_t u_t at every instant, DOF-major sequences v, u (n, T), C-contiguous, into
+    out (n, T): one pass over each matrix's diagonals (module docstring)."""
+    nd = Cr.lay.nd
+    band_dot(Cr.D[:nd], v, out, False)
+    band_dot(Kr.D[:nd], u, out, True)
+    return out
 
 
 def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.ndarray,
@@ -163,7 +164,7 @@ def band_terms(md: FlexibleFourBar, lay: BandLayout, st: LinkageState, F: np.nda
         for j in range(len(pins)):                   # one element at a time: no repeated slot
             ok = lay.diag[pins[j]] < nd
             D[lay.diag[pins[j]][ok], lay.col[pins[j]][ok]] += A[:, j].reshape(T, 36)[:, ok].T
-    return BandRows(lay, DM, dia=False), BandRows(lay, DC), BandRows(lay, DK)
+    return BandRows(lay, DM), BandRows(lay, DC), BandRows(lay, DK)
 
 
 def _disjoint_groups(md: FlexibleFourBar, elements: np.ndarray) -> list[np.ndarray]:

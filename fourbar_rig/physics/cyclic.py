@@ -17,7 +17,7 @@ a instead (u and v have none there).
 
 GMRES solves it, right-preconditioned by the revolution-averaged system in coordinates where
 the pin block's stiffness is constant (cyclic_preconditioner.py).  The operator's products:
-C v + K u at every instant by one DIA product each (band_rows.pair_dot); the inertia term in
+C v + K u at every instant by one pass over each band (band_rows.pair_dot); the inertia term in
 the frequency domain, where the mass matrix is its average Mbar (banded, n x n) plus, on the
 pin block S only, M_SS(t) - Mbar_SS (the pin elements' B^T m B is the only mass that turns):
 W_m/W_f F(M a) = W_m/W_f (Mbar Ta Y + F(dM_SS a_S)), no band product for M over the instants.
@@ -122,7 +122,6 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     lay = BandLayout(md, N)
     Mr, Cr, Kr = band_terms(md, lay, st, F, B, vl.k_scales() if vl.active else None,
                             work.get('bands', (3, lay.nd + 1, n, N)))
-    Mbar = Mr.mean_csr()
     dM = np.ascontiguousarray((Mr.block(S, S) - Mr.mean()[np.ix_(S, S)]).transpose(1, 2, 0))
     rfft, irfft = np.fft.rfft, np.fft.irfft
     if vl.active:
@@ -166,7 +165,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         x = irfft(uva, N, axis=1)
         u, v, aS = x[:n], x[n:2 * n], x[2 * n:]
         q = np.empty((n + len(S), N))
-        q[:n] = pair_dot(Cr, v, Kr, u)
+        pair_dot(Cr, v, Kr, u, out=q[:n])
         if vl.active:
             fe = np.zeros((N, md.n_el, 6))
             fe[:, vl.elements] = vl.element_history(history(u.T))
@@ -176,7 +175,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
         Q = rfft(q, axis=1)
         R = Q[:n]
         R *= s
-        R += (Mbar @ (sWTa * Y).view(float)).view(complex)
+        R += Mr.mean_dot((sWTa * Y).view(float)).view(complex)       # Mbar Ta Y
         R[S] += sWr * Q[n:]
         R[:, real] = R[:, real].real
         return R

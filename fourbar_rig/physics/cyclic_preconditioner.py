@@ -7,9 +7,10 @@ in the discrete Fourier transform (z_j = exp(2 pi i j/N)): per harmonic j the di
 harmonic gives u, v, a as Tu, Tv, Ta times it, and the inertia weight of the
 generalized-alpha equation is W_m/W_f (`transfer`; Chung & Hulbert 1993 for the scheme).  The
 averaged system is then one complex n x n matrix per harmonic; its mass and stiffness are
-diagonal in the averaged undamped modes (one eigh), its damping and each viscoelastic element's
-complex modulus at that harmonic are replaced by their modal diagonals (the full averaged
-matrices per harmonic, solved exactly, took as many GMRES iterations: measured).
+diagonal in the averaged undamped modes (one eigenproblem, cholesky.py), its damping and each
+viscoelastic element's complex modulus at that harmonic are replaced by their modal diagonals
+(the full averaged matrices per harmonic, solved exactly, took as many GMRES iterations:
+measured).
 
 The average alone fails on the pin elements, whose stiffness B^T k B (~1e9 N/m) turns with the
 links: on the pin block S (FlexibleFourBar.pin_block) the preconditioner works in coordinates
@@ -29,10 +30,10 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import eigh
 
 from fourbar_rig.errors import SolverError
 from fourbar_rig.physics.band_rows import BandRows
+from fourbar_rig.physics.cholesky import generalized_eigh, half_bandwidth, triangular_solve
 from fourbar_rig.physics.linkage_fe import HALF_BAND, FlexibleFourBar
 from fourbar_rig.physics.step_algebra import Scheme
 
@@ -74,15 +75,6 @@ def instant_products(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.einsum('ijt,jt->it', A, x)
 
 
-def _upper_solve(U: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """X with U X = B for upper triangular U (T, s, s), B (T, s, c), vectorised over T."""
-    X = np.empty_like(B)
-    for k in range(U.shape[1] - 1, -1, -1):
-        X[:, k] = (B[:, k] - np.einsum('tj,tjc->tc', U[:, k, k + 1:], X[:, k + 1:])) \
-            / U[:, k, k, None]
-    return X
-
-
 def _averaged(rows: BandRows, T: np.ndarray, S: np.ndarray, rest: np.ndarray,
               near: np.ndarray) -> np.ndarray:
     """The time average of T^ A(t) T (T the identity off S), dense (n, n): on the rows S (and
@@ -111,14 +103,15 @@ def averaged_preconditioner(md: FlexibleFourBar, Bpin: np.ndarray, Mr: BandRows,
     KSS = Kr.block(S, S)
     KSS = 0.5 * (KSS + np.swapaxes(KSS, 1, 2))
     L, Lbar = np.linalg.cholesky(KSS), np.linalg.cholesky(KSS.mean(axis=0))
-    T = _upper_solve(np.swapaxes(L, 1, 2), np.broadcast_to(Lbar.T, KSS.shape).copy())
+    T = triangular_solve(np.swapaxes(L, 1, 2), Lbar.T, False)
     R = np.setdiff1d(np.arange(n), S)
     near = R[(R >= S.min() - HALF_BAND) & (R <= S.max() + HALF_BAND)]
     win = np.arange(max(S.min() - HALF_BAND, 0), min(S.max() + HALF_BAND + 1, n))
     rest = np.setdiff1d(win, S)                    # the other columns rows S reach
     Mb, Cb, Kb = (_averaged(rows, T, S, rest, near) for rows in (Mr, Cr, Kr))
     sym = lambda A: 0.5 * (A + A.T)
-    lam, Phi = eigh(sym(Kb), sym(Mb))
+    Mb = sym(Mb)
+    lam, Phi = generalized_eigh(sym(Kb), Mb, half_bandwidth(Mb))
     c = np.sum(Phi * (sym(Cb) @ Phi), axis=0)
     z, Tu, Tv, Ta, Wr = tf.z, tf.Tu, tf.Tv, tf.Ta, tf.Wr
     kz = np.broadcast_to(lam, (z.size, n)).astype(complex)

@@ -4,7 +4,8 @@ The linkage frozen at crank angle theta2 (Wang 1984 §3-5: "an instantaneous str
 position"): K phi = w^2 M phi with the reduced mass M and the material plus geometric
 stiffness, the axial forces being the quasi-static ones at the running speed (rpm = 0 gives
 the unloaded structure).  Rotating-frame terms are left out: they are what the linkage's
-motion adds, not a property of the structure.
+motion adds, not a property of the structure.  Solved for every angle at once by Cholesky
+reduction on the band (physics/cholesky.py).
 """
 
 __all__ = ['natural_frequencies']
@@ -13,10 +14,10 @@ from typing import Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import eigh
 
+from fourbar_rig.physics.cholesky import generalized_eigh, generalized_eigvalsh
 from fourbar_rig.physics.newmark import axial_forces_for
-from fourbar_rig.physics.linkage_fe import FlexibleFourBar
+from fourbar_rig.physics.linkage_fe import HALF_BAND, FlexibleFourBar
 
 
 @overload
@@ -54,13 +55,11 @@ def natural_frequencies(model: FlexibleFourBar, theta2: ArrayLike, rpm: float = 
     Ms = np.broadcast_to(model.m, Ks.shape).copy()
     Ms[:, p] = BT @ model.m[p] @ B
     K, M = model.dense(Ks), model.dense(Ms)
+    K, M = (0.5 * (A + np.swapaxes(A, 1, 2)) for A in (K, M))
     count = min(count, model.n)
-    freqs = np.empty((len(theta2), count))
-    vecs = np.empty((len(theta2), model.n, count)) if shapes else None
-    for i in range(len(theta2)):
-        lam, phi = eigh(0.5 * (K[i] + K[i].T), 0.5 * (M[i] + M[i].T),
-                        subset_by_index=[0, count - 1])
-        freqs[i] = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
-        if vecs is not None:
-            vecs[i] = phi
-    return (freqs, vecs) if shapes else freqs
+    if shapes:
+        lam, phi = generalized_eigh(K, M, HALF_BAND)
+    else:
+        lam = generalized_eigvalsh(K, M, HALF_BAND)
+    freqs = np.sqrt(np.clip(lam[:, :count], 0.0, None)) / (2 * np.pi)
+    return (freqs, phi[:, :, :count]) if shapes else freqs

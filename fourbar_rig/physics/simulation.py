@@ -28,7 +28,6 @@ import numpy as np
 
 from fourbar_rig.config import RigConfig
 from fourbar_rig.errors import ConfigError, SolverError
-from fourbar_rig.physics.banded import BandedRevolution
 from fourbar_rig.physics.cyclic import Workspace, cyclic_steady_state
 from fourbar_rig.physics.result import SimulationResult
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
@@ -205,11 +204,15 @@ class Simulation:
         dense maps do not fit (elastic links), cached per speed."""
         key = ('banded', float(rpm))
         if key not in self._maps:
+            # SciPy (LAPACK's band LU, sparse outputs) only here: the periodic steady state
+            # needs none, and its import is ~0.3 s of a fresh process (physics/cholesky.py)
             from scipy.sparse import block_diag, csr_matrix
+
+            from fourbar_rig.physics import banded
             w, period, steps = self._grid(rpm)
             t = np.linspace(0.0, period, steps + 1)
-            br = BandedRevolution(self.model, t, self.constant_speed(w), self.scheme,
-                                  self._linear_axial())
+            br = banded.BandedRevolution(self.model, t, self.constant_speed(w), self.scheme,
+                                         self._linear_axial())
             blocks, offsets = [], []
             for k in range(0, steps + 1, 32):
                 sl = slice(k, min(k + 32, steps + 1))

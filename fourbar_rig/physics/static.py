@@ -4,10 +4,11 @@ K0 = B^T k B (FlexibleFourBar.static_stiffness) changes with the crank angle onl
 and columns of the two pin elements (their B rotates the pin translations into the link frames;
 every other element's B is the identity).  So with S the pin elements' DOFs
 (FlexibleFourBar.pin_block) and R the rest, K_RR and K_RS are constant: K_RR (banded, half-band
-5) is factorised once and solved for all instants' loads in one call, and what is left is the
-Schur system (K_SS(t) - K_SR K_RR^-1 K_RS) u_S = f_S - K_SR K_RR^-1 f_R of |S| = 10 unknowns an
-instant, solved vectorised over the instants.  Used for the quasistatic axial forces (the
-linear model's geometric stiffness), which needed a dense n x n solve an instant before.
+5) is factorised once (its Cholesky factor has the same band: physics/cholesky.py) and solved
+for all instants' loads in one call, and what is left is the Schur system
+(K_SS(t) - K_SR K_RR^-1 K_RS) u_S = f_S - K_SR K_RR^-1 f_R of |S| = 10 unknowns an instant,
+solved vectorised over the instants.  Used for the quasistatic axial forces (the linear
+model's geometric stiffness), which needed a dense n x n solve an instant before.
 """
 
 __all__ = ['StaticCondensation']
@@ -15,7 +16,8 @@ __all__ = ['StaticCondensation']
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from fourbar_rig.physics.cholesky import cholesky_solve, half_bandwidth
 
 if TYPE_CHECKING:      # the model calls this module: a type-only import, not a cycle
     from fourbar_rig.physics.linkage_fe import FlexibleFourBar
@@ -23,8 +25,8 @@ if TYPE_CHECKING:      # the model calls this module: a type-only import, not a 
 
 class StaticCondensation:
     """The constant part of K0 = B^T k B condensed onto the pin block S (module docstring):
-    K_RR's banded Cholesky factor, K_RR^-1 K_RS and the Schur complement of the constant part,
-    computed once for a model (they depend on its element stiffnesses only)."""
+    K_RR's Cholesky factor and half-bandwidth, K_RR^-1 K_RS and the Schur complement of the
+    constant part, computed once for a model (they depend on its element stiffnesses only)."""
 
     def __init__(self, model: 'FlexibleFourBar') -> None:
         n, S = model.n, model.pin_block()
@@ -34,15 +36,10 @@ class StaticCondensation:
         Kc[other] = model.k[other]
         Kc = model.dense(Kc)                                  # constant part, (n, n)
         KRR = Kc[np.ix_(R, R)]                                # still banded (half-band 5)
-        rows, cols = np.nonzero(KRR)
-        u = int(np.max(cols - rows))
-        i = np.arange(len(R))
-        ab = np.zeros((u + 1, len(R)))
-        for d in range(u + 1):                                # upper band storage
-            ab[u - d, d:] = KRR[i[:len(R) - d], i[d:]]
+        self.band = half_bandwidth(KRR)
         self.model, self.S, self.R = model, S, R
-        self.factor = (cholesky_banded(ab), False)
-        self.Ys = cho_solve_banded(self.factor, Kc[np.ix_(R, S)])   # K_RR^-1 K_RS
+        self.L = np.linalg.cholesky(KRR)
+        self.Ys = cholesky_solve(self.L, Kc[np.ix_(R, S)], self.band)    # K_RR^-1 K_RS
         self.KSR = Kc[np.ix_(S, R)]
         self.KSS = Kc[np.ix_(S, S)] - self.KSR @ self.Ys
         local = np.searchsorted(S, model.dof[model.pin_el])   # pin elements' DOFs within S
@@ -55,7 +52,7 @@ class StaticCondensation:
         instant, solved batched."""
         md, S, R = self.model, self.S, self.R
         f = np.atleast_2d(f)
-        Yf = cho_solve_banded(self.factor, f[:, R].T)         # K_RR^-1 f_R
+        Yf = cholesky_solve(self.L, f[:, R].T, self.band)     # K_RR^-1 f_R
         KSS = np.broadcast_to(self.KSS, (f.shape[0], len(S), len(S))).copy()
         Kp = np.swapaxes(Bpin, -1, -2) @ md.k[md.pin_el] @ Bpin
         for j, (ix, ok) in enumerate(self.pin_dofs):

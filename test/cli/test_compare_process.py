@@ -1,7 +1,8 @@
 """`fourbar-rig compare` as a user runs it, its own process: the scores computed with the model
-(NumPy, SciPy), report.json written, the summary printed, overlay.png drawn with Pillow and no
-matplotlib loaded (issue 11's time and memory budget: matplotlib's import alone was two thirds
-of the 1.5 s; the figures are in bench/bench_metrics.py). The imports are read from the
+(NumPy and the package's C kernels, no SciPy), report.json written, the summary printed,
+overlay.png drawn with Pillow and no matplotlib loaded (issue 11's time and memory budget:
+matplotlib's import alone was two thirds of the 1.5 s, SciPy's a fifth; the figures are in
+bench/bench_metrics.py). The imports are read from the
 process's ``-X importtime`` profile."""
 import json
 import os
@@ -64,9 +65,9 @@ def test_compare_scores_with_the_model_and_draws_without_matplotlib(rig_csv, tmp
     r = run_cli('compare', rig_csv, '--config', 'steel_342rpm', '--report', out)
     assert r.returncode == 0, r.stderr[-3000:]
     (only,) = images(r.stderr)                # one image: nothing exec'd
-    assert {'scipy', 'PIL', 'fourbar_rig.physics.simulation',
+    assert {'PIL', 'fourbar_rig.physics.simulation', 'fourbar_rig.physics.band_kernel',
             'fourbar_rig.comparison.plots'} <= only
-    assert 'matplotlib' not in only
+    assert not {'matplotlib', 'scipy'} & only
     lines = r.stdout.splitlines()
     assert lines[0].startswith(f'measured {rig_csv} against model steel_342rpm')
     assert lines[-2:] == [f'report: {out / "report.json"}', f'overlay: {out / "overlay.png"}']

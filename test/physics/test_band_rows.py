@@ -9,6 +9,7 @@ import pytest
 
 from fourbar_rig.config import load_config, parse_config
 from fourbar_rig.physics.assembly import per_element
+from fourbar_rig.physics.band_kernel import band_dot
 from fourbar_rig.physics.band_rows import BandLayout, BandRows, band_terms, pair_dot
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 
@@ -25,13 +26,27 @@ def test_products_blocks_and_mean_equal_the_dense_matrices():
     x = rng.standard_normal((md.n, T))                            # DOF-major: x[:, t]
     r, c = np.array([0, 7, md.n - 1, 4]), np.array([2, 3, md.n - 2, 9, 0])
     assert np.allclose(rows.block(r, c), D[:, r][:, :, c], rtol=0, atol=1e-14)
-    assert np.allclose(rows.mean_csr().toarray(), D.mean(axis=0), rtol=0, atol=1e-14)
+    X = rng.standard_normal((md.n, 7))
+    assert np.allclose(rows.mean_dot(X), D.mean(axis=0) @ X, rtol=0, atol=1e-13)
     assert np.allclose(rows.mean(), D.mean(axis=0), rtol=0, atol=1e-14)
     Ae2 = rng.standard_normal((T, md.n_el, 6, 6))
     other, D2 = BandRows(lay, lay.elements(Ae2)), md.dense(Ae2)
     u = rng.standard_normal((md.n, T))
     want = np.einsum('tij,jt->it', D, x) + np.einsum('tij,jt->it', D2, u)
-    assert np.allclose(pair_dot(rows, x, other, u), want, rtol=0, atol=1e-12)
+    out = np.full((md.n, T), np.nan)                              # every entry written
+    assert np.allclose(pair_dot(rows, x, other, u, out), want, rtol=0, atol=1e-12)
+
+
+def test_band_kernel_refuses_what_it_cannot_multiply():
+    D, x = np.zeros((3, 4, 2)), np.zeros((4, 2))
+    for args, says in [((np.zeros((2, 4, 2)), x, np.zeros((4, 2))), 'nd odd'),
+                       ((D, np.zeros((4, 3)), np.zeros((4, 3))), 'nd odd'),
+                       ((D, x, np.zeros((4, 3))), 'one shape'),
+                       ((D, x, x), 'share memory'),
+                       ((D, x.astype(np.float32), np.zeros((4, 2))), 'float64'),
+                       ((D, x, np.zeros((2, 4)).T), 'contiguous')]:
+        with pytest.raises((ValueError, TypeError, BufferError), match=says):
+            band_dot(*args, False)
 
 
 def _variant(kind):

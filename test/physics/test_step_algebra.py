@@ -51,9 +51,12 @@ def start_state(n, seed=3):
                            rng.standard_normal(n)])
 
 
-def close(X, R, tol=1e-9):
+def close(X, R, tol=3e-9):
+    """Each state component within tol of its largest magnitude.  The two solve the same stiff
+    equations (pin stiffness ~1e9 N/m) in different orders of operations: their round-off
+    differences measured 2e-10 to 1.3e-9; a wrong step is off by 1e-3 or more."""
     err = np.max(np.abs(X - R), axis=0) / np.max(np.abs(R), axis=0)
-    print("ERR", np.max(err)); assert np.max(err) < tol, np.max(err)
+    assert np.max(err) < tol, np.max(err)
 
 
 SCHEMES = [None, 0.8, 0.5]
