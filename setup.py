@@ -83,7 +83,7 @@ setup(
     ],
     ext_modules=[Extension('fourbar_rig.comparison.dtw_kernel',
                            ['fourbar_rig/comparison/dtw_kernel.c'],
-                           extra_compile_args=['-O2', '-ffp-contract=off']),
+                           extra_compile_args=['-O3', '-ffp-contract=off']),
                  Extension('fourbar_rig.physics.band_kernel',
                            ['fourbar_rig/physics/band_kernel.c'],
                            extra_compile_args=['-O3', '-ffp-contract=off'])],

@@ -10,7 +10,8 @@ Run as a script (not collected by pytest):  python bench/bench_metrics.py [--qui
    implementation does), at n = 1k (and 2k): time and memory ratios, and that the results
    agree; and the DTW alone as a NumPy anti-diagonal sweep (the same recursion vectorised
    along each anti-diagonal, the means a compiled kernel was chosen over) at 360 points and
-   1k (10k): time ratio, and that its sums equal the kernel's to the bit.
+   1k (10k): time ratio, and that its sums equal the kernel's to the bit; the kernel also on
+   white noise (its time does not depend on the data).
 3. Whole processes (cold start counted; the kernel is a C extension, so nothing compiles at
    run time): a fresh interpreter that imports the package and rates one pair of 10k traces;
    and ``fourbar-rig compare`` of a 10,000-sample CSV (342 rpm steel preset, 5 kHz, 11
@@ -234,14 +235,17 @@ def main(argv=None):
         same = math.isclose(ours.overall, base.overall, rel_tol=1e-12)
         print(f'{n:>7} {ours_s * 1e3:9.2f} {base_s * 1e3:9.1f} {base_s / ours_s:9.0f} '
               f'{ours_b / 2**20:9.2f} {base_b / 2**20:9.1f} {base_b / ours_b:9.0f}  {same}')
-    print('   and the DTW alone as a NumPy anti-diagonal sweep, standard band')
-    print(f'{"n":>7} {"ms kernel":>10} {"ms numpy":>9} {"x slower":>9}  same sums')
+    print('   and the DTW alone as a NumPy anti-diagonal sweep, standard band; the kernel also on')
+    print('   white noise (every tie-rule comparison a coin toss: a branching loop mispredicts)')
+    print(f'{"n":>7} {"ms kernel":>10} {"ms noise":>9} {"ms numpy":>9} {"x slower":>9}  same sums')
     for n in (360, 1000) if args.quick else (360, 1000, 10000):
         c, t = traces(n)
         r = standard_radius(n)
         k_s, _, _, k_res = measure(banded_dtw, (c, t, r), repeats)
+        noise = np.random.default_rng(n).standard_normal((2, n))
+        w_s = measure(banded_dtw, (noise[0], noise[1], r), repeats)[0]
         np_s, _, _, np_res = measure(numpy_sweep_dtw, (c, t, r), 1)
-        print(f'{n:>7} {k_s * 1e3:10.2f} {np_s * 1e3:9.1f} {np_s / k_s:9.0f}  '
+        print(f'{n:>7} {k_s * 1e3:10.2f} {w_s * 1e3:9.2f} {np_s * 1e3:9.1f} {np_s / k_s:9.0f}  '
               f'{k_res == np_res}')
     runs = 2 if args.quick else 7
     load0 = os.getloadavg()

@@ -23,13 +23,18 @@ floating-point D values as dtwalign's (min then add equals add then min, roundin
 monotone), so even exact ties fall the same way.
 
 Means: a compiled kernel in C (``dtw_kernel.c`` beside this module, built at installation;
-the recursion above, nothing else). The recursion is sequential along a row and along an
-anti-diagonal it needs ~10 NumPy calls a diagonal: an anti-diagonal sweep in NumPy (same
-arithmetic, same sums to the bit) took 16 ms for a 360-point revolution and 0.54 s for 10,000
-samples, against 0.1 ms and ~50 ms compiled. The kernel was a numba function before; its import and
-cache load cost a fresh process ~0.5-0.7 s and ~125 MiB, more than the whole
-``fourbar-rig compare`` budget allows (bench/bench_metrics.py), where the C module loads in
-well under a millisecond. The kernel does the n (2r + 1) cells in ~2.5 ns each, in O(r) memory.
+the recursion above, nothing else). It sweeps the band by anti-diagonals i + j = k, whose cells
+depend only on the two diagonals before, so the loop over a diagonal's cells is branch-free
+(selects) and vectorised (on x86-64 also built for AVX2, chosen at load time). Each cell does
+the row-wise recursion's operations in its order: the same sums to the bit (3,000 random, tied
+and smooth cases against the row-wise kernel it replaced). The row-wise loop branched on every
+tie-rule comparison: on noisy signals (random ones: 200 ms for 10,000 samples, radius 999)
+mispredicted branches tripled its time, where the sweep takes 49-62 ms on any data, ~2.5 ns a
+cell (bench/bench_metrics.py). In NumPy the same anti-diagonal sweep needs ~10 calls a
+diagonal: 31 ms for a 360-point revolution, 1.7 s for 10,000 samples. The kernel was a numba
+function before; its import and cache load cost a fresh process ~0.5-0.7 s and ~125 MiB, more
+than the whole ``fourbar-rig compare`` budget allows, where the C module loads in well under a
+millisecond. Memory O(n + r).
 """
 
 import math

@@ -179,6 +179,23 @@ def test_dtw_ties_fall_as_in_the_reference_implementation(n, radius, seed):
     assert (res.cost, res.abs_error, res.reference_abs) == (cost, err, ref)
 
 
+@pytest.mark.parametrize('n,radius,seed', [(301, 29, 7), (256, 255, 8), (203, 1, 9)])
+def test_dtw_equals_the_full_matrix_on_long_diagonals(n, radius, seed):
+    """Real-valued and tied data on diagonals long enough for the kernel's vector loop and its
+    remainder, a full-matrix band and the narrowest nontrivial one.  The accumulated cost is
+    the same recursion (equal to the bit); the path sums are added in the opposite order
+    (the reference sums its backtracked path), so they agree to round-off: another path
+    would differ by a whole term."""
+    rng = np.random.default_rng(seed)
+    c, t = rng.standard_normal(n), rng.standard_normal(n)
+    c[::3] = np.round(c[::3])
+    t[::3] = np.round(t[::3])
+    res = banded_dtw(c, t, radius)
+    cost, err, ref = dtwalign_like_sums(c.tolist(), t.tolist(), radius)
+    assert res.cost == cost
+    assert (res.abs_error, res.reference_abs) == pytest.approx((err, ref), rel=1e-13, abs=0)
+
+
 def test_the_tie_order_matters_for_the_sums():
     """With the diagonal preferred the same data take other paths: the test above has teeth."""
     rng = np.random.default_rng(11)

@@ -140,10 +140,14 @@ def test_gauges_between_grid_instants_are_the_documented_hermite_interpolant(cfg
     w = RPM * math.pi / 30
     st = md.rigid(w * t, np.full_like(t, w), np.zeros_like(t))
     ref = gauge_readings(md, md.local_displacements(U, md.pin_element_maps(st)[0]))
+    # the stream steps from the steady state's x0, which the cyclic solver found to a residual
+    # of 1e-10 of the load: that leaves 0.9e-9 to 1.3e-9 of the peak in the strains (measured
+    # with two round-offs of the same solve, 3486eda and its parent); another interpolant
+    # than this one differs by its interpolation error, bounded in the next test
     for link in LINKS:
         for q in ('strain', 'w', 'w_rel'):
             np.testing.assert_allclose(gauge(blocks, link, q), ref[link][q], rtol=0,
-                                       atol=1e-9 * np.abs(ref[link][q]).max())
+                                       atol=3e-9 * np.abs(ref[link][q]).max())
 
 
 @pytest.mark.parametrize('q', ['strain', 'w'])
