@@ -35,8 +35,9 @@ def half_bandwidth(A: np.ndarray) -> int:
 def triangular_solve(T: np.ndarray, B: np.ndarray, lower: bool,
                      band: int | None = None) -> np.ndarray:
     """X with T X = B: T (..., n, n) lower (or upper) triangular with nonzeros at most
-    ``band`` places off the diagonal (None: any), B (..., n, m); leading axes broadcast.
-    Block forward substitution (module docstring), the diagonal blocks inverted together."""
+    ``band`` places off the diagonal, B (..., n, m); leading axes broadcast.  Block forward
+    substitution (module docstring), the diagonal blocks inverted together; band None: any
+    triangular T, inverted whole as one block (meant for small ones, such as the pin block)."""
     if not lower:                   # reversed rows and columns make T lower triangular
         return np.ascontiguousarray(
             triangular_solve(T[..., ::-1, ::-1], B[..., ::-1, :], True, band)[..., ::-1, :])
