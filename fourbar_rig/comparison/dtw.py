@@ -29,9 +29,9 @@ depend only on the two diagonals before, so the loop over a diagonal's cells is 
 the row-wise recursion's operations in its order: the same sums to the bit (3,000 random, tied
 and smooth cases against the row-wise kernel it replaced). The row-wise loop branched on every
 tie-rule comparison: on noisy signals (random ones: 200 ms for 10,000 samples, radius 999)
-mispredicted branches tripled its time, where the sweep takes 49-62 ms on any data, ~2.5 ns a
+mispredicted branches tripled its time, where the sweep takes 47-62 ms on any data, ~2.5 ns a
 cell (bench/bench_metrics.py). In NumPy the same anti-diagonal sweep needs ~10 calls a
-diagonal: 31 ms for a 360-point revolution, 1.7 s for 10,000 samples. The kernel was a numba
+diagonal: 28-31 ms for a 360-point revolution, 1.5-1.7 s for 10,000 samples. The kernel was a numba
 function before; its import and cache load cost a fresh process ~0.5-0.7 s and ~125 MiB, more
 than the whole ``fourbar-rig compare`` budget allows, where the C module loads in well under a
 millisecond. Memory O(n + r).

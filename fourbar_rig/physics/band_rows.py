@@ -11,9 +11,10 @@ band matrix with the 2 HALF_BAND + 1 diagonals at offsets (d - HALF_BAND) T, so 
 one pass of a compiled loop (``band_kernel.c`` beside this module, built at installation) over
 D as it is stored, no copy and no index arrays.  Why compiled: the steady state needs no
 SciPy then (its import, ~0.3 s a fresh process, was a fifth of a `fourbar-rig compare`'s
-budget, issue 11), and the loop is faster than the scipy.sparse DIA product it replaced
-(bench/bench_steady_state.py); numba (~0.2 s, ~67 MiB at import) loads only for the nonlinear
-models (test_architecture).  The mean matrix times a spectrum is the same loop on the mean's
+budget, issue 11), and the loop took 15-33 % less time than the scipy.sparse DIA product it
+replaced (0.47 -> 0.40 ms at the thesis mesh's n 54 x 360 instants, 3.7 -> 2.5 ms at n 204,
+measured 2026-12-16); numba (~0.2 s, ~67 MiB at import) loads only for the nonlinear models
+(test_architecture).  The mean matrix times a spectrum is the same loop on the mean's
 diagonals (ND, n).
 
 `band_terms` assembles M, C, K of a revolution straight into this storage, without the
