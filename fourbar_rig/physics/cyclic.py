@@ -58,12 +58,19 @@ class PeriodicSolution:
     residual: float
 
 
+# rows of the Krylov basis allocated up front (grown when GMRES needs more): every steady state
+# measured took 9-35 iterations, so a 61-row basis of fresh pages (36 MB at 32 elements a span,
+# above malloc's reuse limit: page faults) is mostly never touched
+BASIS_ROWS = 25
+
+
 class Workspace:
     """The largest arrays of a steady state, for the next one of the same model (a
     Simulation's other speeds): the band matrices of the revolution (3 (2 HALF_BAND + 2) n N
-    floats) and the GMRES basis (25 vectors of n (N + 2)), 36 MB at 32 elements a span.  Fresh
-    arrays of that size are new pages every solve (glibc maps and zeroes them: 1000-5000 page
-    faults a steady state, measured); a step count of another size replaces them."""
+    floats) and the GMRES basis (BASIS_ROWS vectors of n (N + 2)), 36 MB at 32 elements a
+    span.  Fresh arrays of that size are new pages every solve (glibc maps and zeroes them:
+    1000-5000 page faults a steady state, measured); a step count of another size replaces
+    them."""
 
     def __init__(self) -> None:
         self.arrays: dict[str, np.ndarray] = {}
@@ -187,7 +194,7 @@ def _solve(md: FlexibleFourBar, sc: Scheme, period: float, N: int,
     spectrum = lambda x: x.view(complex).reshape(n, J) * unscale
     w, count = gmres(lambda x: residual(precondition(spectrum(x))).view(float).ravel(),
                      fs.view(float).ravel(), tol, max_iterations,
-                     basis=work.get('basis', (25, 2 * n * J)))
+                     basis=work.get('basis', (BASIS_ROWS, 2 * n * J)))
     Y = precondition(spectrum(w))
     r = np.max(np.abs(irfft(residual(Y) / s, N, axis=1) - f.T)) / np.max(np.abs(f))
     if not r < 1e2 * tol:
@@ -218,8 +225,7 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, tol: float,
         if beta <= target or total >= max_iterations:
             return x, total
         V = basis if basis is not None and basis.shape[1] == b.size else \
-            np.empty((min(restart, 24) + 1, b.size))   # grown when needed: not 61 rows of
-        # fresh pages (36 MB at 32 elements a span, above malloc's reuse limit: page faults)
+            np.empty((min(restart + 1, BASIS_ROWS), b.size))      # grown when needed
         R = np.zeros((restart, restart))           # the rotated Hessenberg matrix
         cs, sn, g = np.zeros(restart), np.zeros(restart), np.zeros(restart + 1)
         g[0] = beta

@@ -20,8 +20,7 @@ depth 1 transient local; :func:`offered_qos` is that offer as a recorder sees it
 """
 
 __all__ = ['LINKS', 'GAUGE_NAMES', 'IDEAL_NAMES', 'MEASURED_NAMES', 'JOINT_NAMES', 'PER_SAMPLE',
-           'TOPIC_TYPES',
-           'qos_depth', 'offered_qos', 'per_sample_rows', 'BlockSerializer']
+           'TOPIC_TYPES', 'qos_depth', 'offered_qos', 'per_sample_rows', 'BlockSerializer']
 
 import math
 from collections.abc import Collection
