@@ -16,10 +16,11 @@ sys.path, not the interpreter), and colcon runs ``<its python> setup.py install`
 a rewritten copy, never written through into the source).  A path with blanks or longer than
 the kernel's shebang limit gets pip's /bin/sh trampoline instead.
 
-Two C extensions, ``fourbar_rig.comparison.dtw_kernel`` (the ISO/TS 18571 banded DTW
-recursion, see ``fourbar_rig/comparison/dtw.py`` for why it is compiled) and
+Three C extensions, ``fourbar_rig.comparison.dtw_kernel`` (the ISO/TS 18571 banded DTW
+recursion, see ``fourbar_rig/comparison/dtw.py`` for why it is compiled),
 ``fourbar_rig.physics.band_kernel`` (the steady state's band matrix product, see
-``fourbar_rig/physics/band_rows.py``): built by ``pip install .`` and by colcon like any
+``fourbar_rig/physics/band_rows.py``) and ``fourbar_rig.realtime.step_kernel`` (the real-time
+rig's step recursion, see ``fourbar_rig/realtime/crank_angle_integrator.py``): built by ``pip install .`` and by colcon like any
 setuptools extension (gcc and the Python headers, no NumPy headers: they read buffers),
 without floating-point contraction so that their sums are the IEEE operations they name on
 every CPU.  ``make install`` also builds them in place, for the tests and benchmarks that run
@@ -86,6 +87,9 @@ setup(
                            extra_compile_args=['-O3', '-ffp-contract=off']),
                  Extension('fourbar_rig.physics.band_kernel',
                            ['fourbar_rig/physics/band_kernel.c'],
+                           extra_compile_args=['-O3', '-ffp-contract=off']),
+                 Extension('fourbar_rig.realtime.step_kernel',
+                           ['fourbar_rig/realtime/step_kernel.c'],
                            extra_compile_args=['-O3', '-ffp-contract=off'])],
     cmdclass={'install_data': InstallDataWithInterpreter},
     install_requires=['setuptools'],

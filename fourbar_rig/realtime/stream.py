@@ -137,7 +137,7 @@ class RigStream:
         self.sim = Simulation(cfg)
         self.model, self.scheme = self.sim.model, self.sim.scheme
         rpm0 = self.drive.setpoint + self.drive.error          # the start's mean speed
-        A, b, _, _ = self.sim.revolution_maps(rpm0)
+        A, b, _, t_rev = self.sim.revolution_maps(rpm0)
         self.steps_per_revolution = N = A.shape[0]
         self._dpsi = 2.0 * math.pi / N
         md, axial = self.model, cfg.model.axial_force
@@ -153,7 +153,7 @@ class RigStream:
                                            w0, w0 * w0, axial)
             # Simulation's own maps serve the start speed (not with ripple: constant speed)
             self._integrator = CrankAngleIntegrator(self.drive, md, self.scheme, N, axial,
-                                                    self.grid, (rpm0, A, b)
+                                                    self.grid, (rpm0, A, b, t_rev)
                                                     if self.drive.constant_speed else None)
         if start == 'steady':
             states = self.sim.steady_state(rpm0).states

@@ -320,7 +320,7 @@ def test_cached_revolution_maps_equal_direct_stepping(steady):
     t = d.time_of_psi(j * dpsi)
     first = integ.states(j[:400], t[:400], ss.states[0])
     X = np.vstack([first, integ.states(j[399:], t[399:], first[-1])[1:]])
-    assert integ.maps_for(300.0)[2].all()
+    assert integ.maps_for(300.0)[3].all()         # (R, r, c, have): every step filled
     _, w, a = d.crank_from_psi(j * dpsi, t)
     ref = grid_steps(gm, sim.scheme, j % N, w, a, t, ss.states[0])
     n = sim.model.n
