@@ -17,7 +17,16 @@ import numpy as np
 from fourbar_rig.config import RigConfig
 from fourbar_rig.physics.kinematics import FourBar, LinkageState
 
-_J2 = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def _pair(x3: np.ndarray, x4: np.ndarray) -> np.ndarray:
+    """(..., 2) of a coupler and a rocker quantity (broadcast, at least 1-D)."""
+    x3, x4 = np.asarray(x3, float), np.asarray(x4, float)
+    if x3.shape != x4.shape or x3.ndim == 0:
+        x3, x4 = np.broadcast_arrays(*np.atleast_1d(x3, x4))
+    out = np.empty(x3.shape + (2,))
+    out[..., 0], out[..., 1] = x3, x4
+    return out
 
 
 class LinkFrames:
@@ -40,9 +49,8 @@ class LinkFrames:
     @staticmethod
     def _coupler_rocker(st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Angle, angular velocity and acceleration of the coupler and the rocker, (T, 2)."""
-        return tuple(np.stack(np.broadcast_arrays(*np.atleast_1d(x3, x4)), -1)
-                     for x3, x4 in ((st.theta3, st.theta4), (st.omega3, st.omega4),
-                                    (st.alpha3, st.alpha4)))
+        return tuple(_pair(x3, x4) for x3, x4 in ((st.theta3, st.theta4), (st.omega3, st.omega4),
+                                                  (st.alpha3, st.alpha4)))
 
     def pin_maps(self, st: LinkageState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bp and its first two time derivatives, (T, n_el, 6, 6): gathered -> true local DOFs.
@@ -61,14 +69,16 @@ class LinkFrames:
         th, w, a = self._coupler_rocker(st)
         T = th.shape[0]
         c, s = np.cos(th), np.sin(th)
-        RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)      # (T, 2, 2, 2)
-        JRT = _J2 @ RT
-        wp, ap = w[..., None, None], a[..., None, None]
+        # R^T = [[c, s], [-s, c]] and J R^T = [[s, -c], [c, s]] (J = [[0, -1], [1, 0]]), entry
+        # by entry into the blocks: the same numbers as the 2 x 2 products, fewer array calls
+        RT, JRT = ((c, s, -s, c), (s, -c, c, s))
         B = np.zeros((3, T, 2, 6, 6))
-        B[0] = np.eye(6)
-        B[0, ..., 3:5, 3:5] = RT
-        B[1, ..., 3:5, 3:5] = -wp * JRT
-        B[2, ..., 3:5, 3:5] = -ap * JRT - wp ** 2 * RT
+        B[0, :, :, [0, 1, 2, 5], [0, 1, 2, 5]] = 1.0
+        w2 = w * w
+        for e, (i, j) in enumerate(((3, 3), (3, 4), (4, 3), (4, 4))):
+            B[0, :, :, i, j] = RT[e]
+            B[1, :, :, i, j] = -w * JRT[e]
+            B[2, :, :, i, j] = -a * JRT[e] - w2 * RT[e]
         return B[0], B[1], B[2]
 
     def _frame_components(self, st: LinkageState, vec: np.ndarray) -> tuple[np.ndarray, ...]:
