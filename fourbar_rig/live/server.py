@@ -158,8 +158,21 @@ class LiveView:
             ch.log(data, log_time=int(ns))
         self.messages += len(payloads)
 
-    def publish_block(self, block: Block) -> None:
-        """Log one stream block (``realtime.stream.Block`` with ``element_q``)."""
+    def publish_joint_states(self, block: Block) -> None:
+        """Log a block's joint states (every joint_decimation-th sample), its crank torque
+        filled (``RigStream.fill_torque``)."""
+        if len(block) and self._ch['joint_states'].base.has_sinks():
+            sel = np.flatnonzero(block.k % self.joint_decimation == 0)
+            cols = [block.t, block.crank_angle, block.coupler_angle, block.rocker_angle,
+                    block.crank_speed, block.coupler_speed, block.rocker_speed,
+                    block.crank_torque]
+            self._log('joint_states', encode_rows(block.k[sel], [c[sel] for c in cols]),
+                      block.stamp_ns[sel])
+
+    def publish_block(self, block: Block, joint_states: bool = True) -> None:
+        """Log one stream block (``realtime.stream.Block`` with ``element_q``); its joint
+        states too unless ``joint_states`` is False (a caller that fills the torque later
+        logs them then, with `publish_joint_states`)."""
         n = len(block)
         if n:
             deg = np.degrees(block.crank_angle)
@@ -174,13 +187,8 @@ class LiveView:
                 if self._ch[key].base.has_sinks():
                     self._log(key, encode_rows(block.k, [block.t, deg] + cols),
                               block.stamp_ns)
-            if self._ch['joint_states'].base.has_sinks():
-                sel = np.flatnonzero(block.k % self.joint_decimation == 0)
-                cols = [block.t, block.crank_angle, block.coupler_angle, block.rocker_angle,
-                        block.crank_speed, block.coupler_speed, block.rocker_speed,
-                        block.crank_torque]
-                self._log('joint_states', encode_rows(block.k[sel], [c[sel] for c in cols]),
-                          block.stamp_ns[sel])
+            if joint_states:
+                self.publish_joint_states(block)
             self._publish_scene(block)
         if block.trigger_t.size and self._ch['trigger'].base.has_sinks():
             err = block.trigger_t - block.trigger_ideal_t

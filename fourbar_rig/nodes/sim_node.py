@@ -42,7 +42,9 @@ QoS: every topic reliable, keep-last; per-sample topics depth = one second of sa
 subscriber may stall that long without losing data; keep-all would block the publisher).
 A per-sample topic with no subscriber is neither serialised nor sent (checked each tick, so a
 subscriber that joins gets samples from the next block on; volatile durability means it could
-not have had the earlier ones anyway), counted in the status' ``samples_unsubscribed``;
+not have had the earlier ones anyway), counted in the status' ``samples_unsubscribed``; so are
+joint states without a subscriber or a live view (checked each 0.2 s batch: their
+crank torque, one model call a batch, is then not computed either);
 rig_config transient-local depth 1 (a late recorder still gets it).  Parameters:
 :class:`fourbar_rig.realtime.sim_parameters.SimParameters`; only ``rpm`` may change while running.  An unknown
 ``-p`` name, a bad value or a bad configuration is one error line and exit code 2.
@@ -148,7 +150,7 @@ class SimNode(Node):
         self._end_wall: float | None = None    # when the last sample went out (duration_s)
         self._stats = {'ticks': 0, 'overruns': 0, 'worst_lateness_s': 0.0, 'samples': 0,
                        'longest_tick_s': 0.0, 'publish_errors': 0,
-                       'unsubscribed': dict.fromkeys(self._per_sample, 0)}
+                       'unsubscribed': dict.fromkeys(self._per_sample + ['joint_states'], 0)}
         self._last_publish_error = ''
         self._send_lock = threading.Lock()
         # paced: computed one block ahead, released in groups by the pacer thread
@@ -240,8 +242,8 @@ class SimNode(Node):
         block = st.advance_rel(target)
         final = p.duration_s > 0 and st.time_s >= p.duration_s
         self._publish(block, final)
-        if self.live is not None:
-            self.live.publish_block(block)
+        if self.live is not None:       # its joint states go with their torque (_publish)
+            self.live.publish_block(block, joint_states=False)
         w1 = time.monotonic()
         s = self._stats
         s['ticks'] += 1
@@ -312,6 +314,11 @@ class SimNode(Node):
                 self._stats['unsubscribed'][name] += n
         return out
 
+    def _joint_states_wanted(self) -> bool:
+        """Joint states (and the crank torque they carry) have a reader: a subscriber of the
+        topic, or the live view (which logs them too)."""
+        return self._pub['joint_states'].get_subscription_count() > 0 or self.live is not None
+
     def _publish(self, block, final=False):
         pub, ser = self._pub, self._ser
         # topic: bytes a sample, of the topics somebody subscribes to
@@ -324,13 +331,19 @@ class SimNode(Node):
             self._joint_blocks.append(block)
         first = self._joint_blocks[0].t[0] if self._joint_blocks else None
         if first is not None and (final or block.t[-1] - first >= JOINT_BATCH_S):
-            self.stream.fill_torque(self._joint_blocks)
-            for b in self._joint_blocks:
-                if len(b):
-                    items = [data for _, data in ser.joint_states(b)]
-                    self._emit(float(b.t[0]), float(b.t[-1]),
-                               lambda items=items: self._send_serialised('joint_states', items),
-                               count_lateness=False)
+            if self._joint_states_wanted():
+                self.stream.fill_torque(self._joint_blocks)
+                for b in self._joint_blocks:
+                    if self.live is not None:
+                        self.live.publish_joint_states(b)
+                    if len(b):
+                        items = [data for _, data in ser.joint_states(b)]
+                        self._emit(float(b.t[0]), float(b.t[-1]), lambda items=items:
+                                   self._send_serialised('joint_states', items),
+                                   count_lateness=False)
+            else:              # nobody reads them: no torque (a model call a batch), no bytes
+                self._stats['unsubscribed']['joint_states'] += sum(
+                    int((b.k % self.decimation == 0).sum()) for b in self._joint_blocks)
             self._joint_blocks = []
         for t, (_, data) in zip(block.trigger_t.tolist(), ser.triggers(block)):
             self._emit(t, t, lambda data=data: self._send_serialised('trigger', [data]),

@@ -178,7 +178,8 @@ def test_in_process_topics_stamps_values_and_rpm_change(ros_context):
 def test_in_process_a_topic_nobody_subscribes_to_is_not_sent_and_counted(ros_context):
     """Lazy per-sample topics: /ideal without a subscriber is neither serialised nor sent;
     every sample is either sent or counted in samples_unsubscribed; a subscriber that joins
-    later gets every sample from a block on (a contiguous tail)."""
+    later gets every sample from a block on (a contiguous tail).  Joint states, which nobody
+    takes here, are counted there too."""
     prefix, rate, duration = f'/t_sim_lazy_{os.getpid()}', 500.0, 3.0
     ex = SingleThreadedExecutor(context=ros_context)
     node = Node('t_sim_lazy_listener', context=ros_context)
@@ -209,6 +210,8 @@ def test_in_process_a_topic_nobody_subscribes_to_is_not_sent_and_counted(ros_con
     ideal = [stamp_ns(deserialize_message(b, JointState).header) for b in got['ideal']]
     assert 0 < len(ideal) < count - rate / 2                    # joined after a second
     assert len(ideal) + unsent['ideal'] == count
+    # nobody took joint states: none sent (no torque computed), every one counted
+    assert unsent['joint_states'] == -(-count // sim.decimation)
     step = NS / rate
     assert np.all(np.abs(np.diff(ideal) - step) <= 1)           # contiguous: nothing skipped
     gauges = [stamp_ns(deserialize_message(b, JointState).header) for b in got['gauges']]

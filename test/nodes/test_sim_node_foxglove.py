@@ -198,6 +198,12 @@ def test_live_view_of_the_installed_node_with_many_and_misbehaving_clients(ros_c
     np.testing.assert_allclose(js[:, 5], 342 * math.pi / 30, rtol=1e-9)
     ss = Simulation(cfg).steady_state()
     deg = np.degrees(ss.theta2)
+    # the crank torque of every joint state (filled a batch at a time, after its block),
+    # against the steady state's at the same crank angle
+    tq = ss.crank_torque
+    spline = CubicSpline(deg, np.r_[tq[:-1], tq[0]], bc_type='periodic')
+    np.testing.assert_allclose(js[:, 8], spline(np.degrees(th2) % 360.0), rtol=0,
+                               atol=1e-3 * np.abs(tq).max())
     vals = np.array([struct.unpack('<4sq4d', p)[1:] for _, p in g])
     for col, link in ((3, 'coupler'), (4, 'rocker')):
         ref = ss.gauges[link]['strain']
