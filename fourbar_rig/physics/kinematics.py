@@ -126,33 +126,34 @@ class FourBar:
         th2, w2, a2 = np.broadcast_arrays(*(np.asarray(x, dtype=float)
                                             for x in (theta2, omega2, alpha2)))
         a, b, c = self.crank, self.coupler, self.rocker
-        ax, ay = a * np.cos(th2), a * np.sin(th2)
+        c2, s2 = np.cos(th2), np.sin(th2)            # each sine and cosine once (the stream
+        ax, ay = a * c2, a * s2                      # calls this every block: ~5 us a call)
         dx, dy = self.o4[0] - ax, self.o4[1] - ay
         e = np.hypot(dx, dy)
         cos_g = (b * b + e * e - c * c) / (2.0 * b * e)
         bad = ~(np.abs(cos_g) < 1.0 - 1e-12)
-        if np.any(bad):
+        if bad.any():
             angle = np.degrees(np.ravel(th2)[np.argmax(np.ravel(bad))])
             raise LinkageError(f'linkage cannot be assembled ({self._describe()}) at crank '
                                f'angle {angle:.3f} deg: |O4 - A| = {np.ravel(e)[np.argmax(np.ravel(bad))]:g} m '
                                f'is outside ({abs(b - c):g}, {b + c:g}) m')
         sign = 1.0 if self.branch == 'open' else -1.0
         th3 = np.arctan2(dy, dx) + sign * np.arccos(cos_g)
-        bx, by = ax + b * np.cos(th3), ay + b * np.sin(th3)
+        c3, s3 = np.cos(th3), np.sin(th3)
+        bx, by = ax + b * c3, ay + b * s3
         th4 = np.arctan2(by - self.o4[1], bx - self.o4[0])
+        c4, s4 = np.cos(th4), np.sin(th4)
         # velocity: b w3 J e3 - c w4 J e4 = -a w2 J e2  ->  2x2 linear system per instant
         s34 = np.sin(th4 - th3)
         w3 = a * w2 * np.sin(th4 - th2) / (b * s34) * -1.0
         w4 = a * w2 * np.sin(th3 - th2) / (c * s34) * -1.0
         # acceleration: b a3 J e3 - c a4 J e4 = rhs, rhs = -(a a2 J e2 - a w2^2 e2 - b w3^2 e3
         #                                                 + c w4^2 e4)
-        rx = -(-a * a2 * np.sin(th2) - a * w2 ** 2 * np.cos(th2) - b * w3 ** 2 * np.cos(th3)
-               + c * w4 ** 2 * np.cos(th4))
-        ry = -(a * a2 * np.cos(th2) - a * w2 ** 2 * np.sin(th2) - b * w3 ** 2 * np.sin(th3)
-               + c * w4 ** 2 * np.sin(th4))
+        rx = -(-a * a2 * s2 - a * w2 ** 2 * c2 - b * w3 ** 2 * c3 + c * w4 ** 2 * c4)
+        ry = -(a * a2 * c2 - a * w2 ** 2 * s2 - b * w3 ** 2 * s3 + c * w4 ** 2 * s4)
         # columns: b J e3 = b(-sin3, cos3), -c J e4 = c(sin4, -cos4)
-        m11, m21 = -b * np.sin(th3), b * np.cos(th3)
-        m12, m22 = c * np.sin(th4), -c * np.cos(th4)
+        m11, m21 = -b * s3, b * c3
+        m12, m22 = c * s4, -c * c4
         det = m11 * m22 - m12 * m21
         a3 = (rx * m22 - m12 * ry) / det
         a4 = (m11 * ry - m21 * rx) / det

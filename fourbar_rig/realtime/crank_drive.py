@@ -126,13 +126,13 @@ class CrankDrive:
     def mean_speed(self, t: np.ndarray) -> np.ndarray:
         """Mean speed n(t) [rpm] at times t [s] (any shape)."""
         t = np.asarray(t, float)
-        k = np.clip(np.searchsorted(self._t, t, side='right') - 1, 0, None)
+        k = np.maximum(np.searchsorted(self._t, t, side='right') - 1, 0)
         return self._mean(k, t)[0]
 
     def psi(self, t: ArrayLike) -> ArrayLike:
         """Mean crank angle psi(t) [rad] (unwrapped) at times t [s]."""
         t = np.asarray(t, float)
-        k = np.clip(np.searchsorted(self._t, t, side='right') - 1, 0, None)
+        k = np.maximum(np.searchsorted(self._t, t, side='right') - 1, 0)
         tau = t - np.asarray(self._t)[k]
         n, s, n_k = self._mean(k, t)
         return np.asarray(self._psi)[k] + _C * (n_k * tau + 0.5 * s * tau * tau)
@@ -140,12 +140,12 @@ class CrankDrive:
     def time_of_psi(self, psi: np.ndarray) -> np.ndarray:
         """Instants t [s] at which the mean angle reaches ``psi`` [rad] (inverse of psi(t))."""
         psi = np.asarray(psi, float)
-        k = np.clip(np.searchsorted(self._psi, psi, side='right') - 1, 0, None)
+        k = np.maximum(np.searchsorted(self._psi, psi, side='right') - 1, 0)
         tk = np.asarray(self._t)[k]
         _, s, n_k = self._mean(k, tk)
         delta = (psi - np.asarray(self._psi)[k]) / _C          # rpm s
         disc = n_k * n_k + 2.0 * s * delta
-        if np.any(disc < 0) or np.any(n_k <= 0):
+        if (disc < 0).any() or (n_k <= 0).any():
             raise SolverError('the mean crank speed reaches zero: the drive drift or set-point '
                               'leaves no positive speed')
         return tk + 2.0 * delta / (n_k + np.sqrt(disc))
@@ -154,7 +154,7 @@ class CrankDrive:
                        t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(theta, omega, alpha) [rad, rad/s, rad/s^2] at mean angle psi [rad] and times t [s]."""
         t = np.asarray(t, float)
-        k = np.clip(np.searchsorted(self._t, t, side='right') - 1, 0, None)
+        k = np.maximum(np.searchsorted(self._t, t, side='right') - 1, 0)
         n, s, _ = self._mean(k, t)
         r, phi = self.ripple, self.phase
         w = _C * n
@@ -183,7 +183,7 @@ class CrankDrive:
         t = np.asarray(t, float)
         if self.drift != 0.0:
             return np.full(max(t.size - 1, 0), np.nan)
-        seg = np.clip(np.searchsorted(self._t, t, side='right') - 1, 0, None)
+        seg = np.maximum(np.searchsorted(self._t, t, side='right') - 1, 0)
         mean = np.where(np.asarray(self._slope) == 0.0, np.asarray(self._nset) + self.error,
                         np.nan)
         m0, m1 = mean[seg[:-1]], mean[seg[1:]]

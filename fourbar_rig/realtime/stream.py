@@ -239,7 +239,7 @@ class RigStream:
 
     def _sample(self, ks, ts, jj, tj, X):
         n, md = self.model.n, self.model
-        seg = np.clip(np.searchsorted(tj, ts, side='right') - 1, 0, jj.size - 2)
+        seg = np.minimum(np.maximum(np.searchsorted(tj, ts, side='right') - 1, 0), jj.size - 2)
         h = (tj[seg + 1] - tj[seg])[:, None]
         tau = (ts[:, None] - tj[seg][:, None]) / h
         x0, x1 = X[seg], X[seg + 1]
