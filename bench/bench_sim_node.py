@@ -4,11 +4,11 @@
 Runs ``sim_node`` as its own OS process (``python -m fourbar_rig.nodes.sim_node``) six times in
 a row, each for the same simulated time, on the default preset (steel_342rpm):
 
-00. ``ros2 topic hz`` alone, as the issue states the condition: paced (groups of 4), the
+00. ``ros2 topic hz`` alone, as the issue states the condition: paced (groups of 5), the
    depth-5 subscriber below the only reader of any per-sample topic (its own arrivals give the
    lateness); nobody takes <prefix>/ideal, which the node then neither serialises nor sends;
 0. the same with <prefix>/ideal taken by the second subscriber process;
-1. after: paced publishing (``publish_group`` 4: each 50 ms block released in groups of 4
+1. after: paced publishing (``publish_group`` 5: each 50 ms block released in groups of 5
    samples as they fall due) with the node's Fast DDS profile (realtime/dds_profile.py);
 2. paced with Fast DDS's defaults (a profile file stating them: the node then loads none of its
    own), i.e. before that profile;
@@ -260,7 +260,7 @@ def main():
     print(f'sim_node, steel_342rpm at real time, {seconds:g} s window ({RATE} Hz; gauges and ideal '
           f'each taken by another process; load average {load:.1f} on {os.cpu_count()} cores):')
     for name, r in (('ros2 topic hz alone', only), ('after, one gauges reader', alone),
-                    ('after: paced, groups of 4', rig),
+                    ('after: paced, groups of 5', rig),
                     ('paced, Fast DDS defaults', defaults),
                     ('before: a block at once', before), ('baseline (publishing only)', base)):
         print(f'  {name:27s} CPU {100 * r["cpu_fraction"]:5.1f} % of a core, '

@@ -437,7 +437,7 @@ def main(args: list[str] | None = None) -> int:
     # (CPython's default switch interval, 5 ms, lets a group slip by 14 samples)
     sys.setswitchinterval(PACER_SWITCH_INTERVAL_S)
     # the imported modules' objects (~80,000) out of the cyclic collector's view: a full
-    # collection scanning them held the GIL for 100-200 ms here, far beyond a group's 1.45 ms
+    # collection scanning them held the GIL for 100-200 ms here, far beyond a group's 1.8 ms
     gc.freeze()
     os.environ.update(profile_environment(os.environ))    # before rclpy.init: see dds_profile
     return run_node(SimNode, args)

@@ -1,6 +1,6 @@
 """The Fast DDS profile the sim node runs with: fewer middleware wake-ups per paced group.
 
-Paced, the sim node sends a group of samples every 1.45 ms (:mod:`fourbar_rig.realtime.pacing`).
+Paced, the sim node sends a group of samples every 1.8 ms (:mod:`fourbar_rig.realtime.pacing`).
 Each send to a reliable reader also restarts Fast DDS's NACK-suppression timer, whose default
 duration (0 s) wakes the participant's event thread after every group to mark the samples
 acknowledgeable, contending with the publishing thread for the writer's lock.  Measured here

@@ -12,7 +12,10 @@ so no sample is published before its own instant, and one is published at most
 (start + k / rate, set by the stream).  Why: a subscriber with a shallow queue (best effort,
 keep last 5: ``ros2 topic hz``, the sensor-data QoS, small bridge queues) keeps only the newest
 5 samples of each burst; a 50 ms block of 137 samples sent at once lost 96 % of them, groups
-of 4 every 1.45 ms lose none while the reader keeps up.
+of 5 every 1.82 ms (the default) lose none while the reader keeps up.  Groups of 5 against 4
+(session 8, four alternated runs each, the depth-5 subscriber the only reader): 21.8-24.6 %
+of a core against 23.3-26.9 %, the subscriber getting 2,308-2,361 against 2,163-2,435 Hz:
+one wake-up of the thread in five samples instead of four, nothing lost for it.
 
 The pacer is one daemon thread with a heap of (release instant, job); jobs are plain callables
 (the node's publish calls), run in release order, never early.  ROS-free: the clock and sleep

@@ -40,7 +40,7 @@ class SimParameters(LiveParameters):
     start: Start = 'steady'            # steady (periodic steady state) | rest
     publish_ideal: bool = True         # publish <prefix>/ideal (one more message a sample)
     wait_for_subscribers: int = 0      # start streaming once every per-sample topic has this many
-    publish_group: int = 4             # samples a publish at real time (paced); 0 = a block at once
+    publish_group: int = 5             # samples a publish at real time (paced); 0 = a block at once
 
 
 SIM_DEFAULTS = defaults_of(SimParameters)     # the declared ROS parameters

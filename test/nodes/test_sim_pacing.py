@@ -24,8 +24,11 @@ import pytest
 pytest.importorskip('rclpy')
 from conftest import child_env, installed_prefix  # noqa: E402
 
+from fourbar_rig.realtime.sim_parameters import SimParameters  # noqa: E402
+
 SUBSCRIBER = Path(__file__).resolve().parent.parent / 'support' / 'shallow_subscriber.py'
-RATE, DURATION, GROUP = 2751.2, 3.0, 4
+RATE, DURATION = 2751.2, 3.0
+GROUP = SimParameters.publish_group          # the default
 
 
 def shallow_run(prefix, group):
