@@ -103,8 +103,8 @@ class CrankAngleIntegrator:
             R, rr, c, have = self.maps_for(r)
             need = (rpm == r) & ~have[i[:-1]]
             for s, e in _runs(need):
-                R[i[s:e]], rr[i[s:e]], c[i[s:e]] = self.map_rows(
-                    *self._maps(jj[s:e + 1], tj[s:e + 1]), np.diff(tj[s:e + 1]))
+                A, b = self._maps(jj[s:e + 1], tj[s:e + 1])
+                R[i[s:e]], rr[i[s:e]], c[i[s:e]] = self.map_rows(A, b, np.diff(tj[s:e + 1]))
                 have[i[s:e]] = True
             cached |= rpm == r
         X = np.empty((jj.size, self.model.state_size))

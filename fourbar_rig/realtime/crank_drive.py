@@ -145,7 +145,7 @@ class CrankDrive:
         _, s, n_k = self._mean(k, tk)
         delta = (psi - np.asarray(self._psi)[k]) / _C          # rpm s
         disc = n_k * n_k + 2.0 * s * delta
-        if (disc < 0).any() or (n_k <= 0).any():
+        if (np.asarray(disc) < 0).any() or (np.asarray(n_k) <= 0).any():
             raise SolverError('the mean crank speed reaches zero: the drive drift or set-point '
                               'leaves no positive speed')
         return tk + 2.0 * delta / (n_k + np.sqrt(disc))
