@@ -31,6 +31,11 @@ static int overlap(const Py_buffer *a, const Py_buffer *b)
     return a0 < b0 + b->len && b0 < a0 + a->len;
 }
 
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+/* compiled for AVX2 and the x86-64 baseline, chosen at load time (as dtw_kernel.c's cells);
+ * the same IEEE operations either way (no FMA: -ffp-contract=off), so the same bits */
+__attribute__((target_clones("avx2", "default")))
+#endif
 static void product(const double *D, int per_column, const double *x, double *y,
                     Py_ssize_t nd, Py_ssize_t n, Py_ssize_t m, int accumulate)
 {
