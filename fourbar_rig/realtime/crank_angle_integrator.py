@@ -10,12 +10,13 @@ or with drift) are stepped once.
 
 The cached maps keep only the rows of A from 2n on (the new acceleration a1 = G x + g and the
 viscoelastic internal variables) and Newmark's update coefficients: the (u, v) rows of every
-map are u1 = c00 u + c01 v + c02 a + c03 a1, v1 = the same with c1. (step_algebra.affine_maps),
-so a third of the memory for an elastic state: 11 MB a speed on the thesis mesh instead of
-33 MB, which stays in this machine's 36 MB L3 cache.  The recursion over a run of cached steps
-is one call of a compiled loop (``step_kernel.c`` beside this module): stepping the full maps
-from numpy cost 19 us a step cycling through a revolution's maps against 8 us repeating one
-(memory-bound, measured), plus the call overhead of a Python loop.
+map are u1 = c00 u + c01 v + c02 a + c03 a1 and v1 the same with c10..c13
+(step_algebra.affine_maps), so a third of the memory for an elastic state: 11 MB a speed on
+the thesis mesh instead of 33 MB, which stays in this machine's 36 MB L3 cache.  The
+recursion over a run of cached steps is one call of a compiled loop (``step_kernel.c``
+beside this module): stepping the full maps from numpy cost 19 us a step cycling through a
+revolution's maps against 8 us repeating one (memory-bound, measured), plus the call
+overhead of a Python loop.
 
 Maps and steps come from ``grid_model`` (``grid_maps`` / ``grid_steps``: elastic links, ~40 us a
 step) when a CrankAngleGrid is given, else from ``newmark.step_maps`` + ``propagate`` (every model,
@@ -29,9 +30,8 @@ import numpy as np
 
 from fourbar_rig.physics.linkage_fe import FlexibleFourBar
 from fourbar_rig.physics.newmark import propagate, step_maps
-from fourbar_rig.physics.step_algebra import Scheme
+from fourbar_rig.physics.step_algebra import Scheme, update_coefficients
 from fourbar_rig.realtime.crank_angle_grid import CrankAngleGrid, grid_maps, grid_steps
-from fourbar_rig.physics.step_algebra import update_coefficients
 from fourbar_rig.realtime.crank_drive import CrankDrive
 from fourbar_rig.realtime.step_kernel import affine_steps
 

@@ -10,8 +10,8 @@
  * (u, v, a, a1) (step_algebra.affine_maps): only the rows from 2n on, transposed (R: (N, m, p),
  * r: (N, p), p = m - 2n), and the update coefficients (c: (N, 2, 4)) are stored, a third of the
  * full maps for an elastic state (m = 3n).  The product runs by columns (each row's sum in the
- * order of j, the rows independent: vectorised without reassociation).  idx: int64 (K,), each in [0, N); X: (K + 1, m), X[0] given,
- * rows 1..K written.  Every buffer C-contiguous, X writable and apart from the others.  Built
+ * order of j, the rows independent: vectorised without reassociation).  idx: int64 (K,),
+ * each in [0, N); X: (K + 1, m), X[0] given, rows 1..K written.  Every buffer C-contiguous, X writable and apart from the others.  Built
  * without floating-point contraction (setup.py). */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
